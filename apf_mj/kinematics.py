@@ -1,0 +1,156 @@
+"""The planner's kinematics on a MuJoCo model: flange pose, points on links, point Jacobians.
+
+One :class:`Kinematics` owns a planning-only ``MjData``: :meth:`Kinematics.update` runs
+``mj_kinematics`` only (about 1.5 us), and every query reads the frames it computed. The point
+Jacobians of Eq. (7) are evaluated for many points at once with numpy from the joint axes and
+anchors (``xaxis``, ``xanchor``), so the planner pays one vectorised call per step rather than one
+``mj_jac`` call per critical point. Tests check them against ``mj_jac`` and finite differences.
+
+Jacobian layout: MuJoCo's, linear rows first. :meth:`Kinematics.point_jacobian` returns the paper's
+Eq. (3) stacking ``[J_w; J_v]`` (angular rows first) when asked with ``paper_order=True``.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from .robot import JOINT_NAMES, LINK_NAMES, UR5_CAPSULES
+from .rotations import matrix_to_quat
+
+__all__ = ["Kinematics"]
+
+
+class Kinematics:
+    """Kinematics of the UR5 in ``model`` (which may also hold obstacles, floor, cameras).
+
+    Args:
+        model: a compiled model containing the UR5 built by :func:`apf_mj.robot.ur5_spec`.
+    """
+
+    def __init__(self, model: mujoco.MjModel):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        try:
+            self._jnt = np.array([model.joint(n).id for n in JOINT_NAMES])
+            self._link_body = np.array([model.body(n).id for n in LINK_NAMES])
+            self._site = model.site("flange").id
+            cap_geoms = [model.geom(c.name).id for c in UR5_CAPSULES]
+        except KeyError as exc:
+            raise ValueError(f"model has no UR5 element {exc}; build it with apf_mj.robot") from None
+        self._qadr = model.jnt_qposadr[self._jnt]
+        self._dofadr = model.jnt_dofadr[self._jnt]
+        self._cap_geom = np.array(cap_geoms)
+        self._cap_half = model.geom_size[self._cap_geom, 1].copy()
+        self.capsule_radius = model.geom_size[self._cap_geom, 0].copy()
+        """Radii [m] of the link capsules, shape (ncapsules,)."""
+        self.capsule_link = np.array([c.link for c in UR5_CAPSULES])
+        """Link (1..6) that carries each capsule, shape (ncapsules,)."""
+        self.capsule_names = tuple(c.name for c in UR5_CAPSULES)
+        self.q = np.zeros(6)
+
+    # ----------------------------------------------------------------------------------------
+    def update(self, q) -> None:
+        """Set the joint angles q [rad], shape (6,), and recompute all frames (mj_kinematics)."""
+        q = np.asarray(q, dtype=float)
+        self.q = q.copy()
+        self.data.qpos[self._qadr] = q
+        mujoco.mj_kinematics(self.model, self.data)
+
+    # ---- flange ------------------------------------------------------------------------------
+    def flange_pos(self) -> np.ndarray:
+        """Flange position [m], shape (3,): the translation of ^0T_6, Eq. (1)."""
+        return self.data.site_xpos[self._site].copy()
+
+    def flange_mat(self) -> np.ndarray:
+        """Flange orientation, 3x3 rotation matrix of ^0T_6."""
+        return self.data.site_xmat[self._site].reshape(3, 3).copy()
+
+    def flange_quat(self) -> np.ndarray:
+        """Flange orientation as a unit quaternion (w, x, y, z), w >= 0."""
+        return matrix_to_quat(self.flange_mat())
+
+    def flange_pose(self) -> np.ndarray:
+        """^0T_6 as a 4x4 homogeneous matrix."""
+        t = np.eye(4)
+        t[:3, :3] = self.flange_mat()
+        t[:3, 3] = self.flange_pos()
+        return t
+
+    # ---- frames and points -------------------------------------------------------------------
+    def link_frame(self, link: int) -> tuple[np.ndarray, np.ndarray]:
+        """World position [m] (3,) and rotation (3, 3) of DH frame ``link`` (1..6)."""
+        b = self._link_body[self._check_link(link) - 1]
+        return self.data.xpos[b].copy(), self.data.xmat[b].reshape(3, 3).copy()
+
+    def point(self, link: int, local) -> np.ndarray:
+        """World position [m] of a point given in DH frame ``link`` (1..6), shape (3,)."""
+        pos, rot = self.link_frame(link)
+        return pos + rot @ np.asarray(local, dtype=float)
+
+    def capsule_segments(self) -> np.ndarray:
+        """World end points [m] of every link capsule's axis, shape (ncapsules, 2, 3)."""
+        g = self._cap_geom
+        centre = self.data.geom_xpos[g]
+        axis = self.data.geom_xmat[g].reshape(-1, 3, 3)[:, :, 2]
+        half = (self._cap_half[:, None] * axis)
+        return np.stack([centre - half, centre + half], axis=1)
+
+    # ---- Jacobians ---------------------------------------------------------------------------
+    def linear_jacobians(self, points, links) -> np.ndarray:
+        """Linear point Jacobians J_v of Eq. (7) for many points at once.
+
+        Args:
+            points: world points [m], shape (n, 3).
+            links: the link (1..6) each point is attached to, shape (n,).
+
+        Returns:
+            Array (n, 3, 6): column j is z_j x (p - o_j) for the joints j <= link, zero after.
+        """
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        links = np.asarray(links).reshape(-1)
+        axes = self.data.xaxis[self._jnt]  # (6, 3), z_{j} in the world
+        anchors = self.data.xanchor[self._jnt]  # (6, 3), origin o_j on the axis
+        jac = np.cross(axes[None, :, :], points[:, None, :] - anchors[None, :, :])  # (n, 6, 3)
+        jac *= (np.arange(1, 7)[None, :] <= links[:, None])[:, :, None]
+        return jac.transpose(0, 2, 1)
+
+    def angular_jacobian(self, link: int) -> np.ndarray:
+        """Angular Jacobian J_w of Eq. (4)/(7) for a point on ``link``, shape (3, 6)."""
+        link = self._check_link(link)
+        jw = self.data.xaxis[self._jnt].T.copy()
+        jw[:, link:] = 0.0
+        return jw
+
+    def point_jacobian(self, link: int, point, *, paper_order: bool = False) -> np.ndarray:
+        """6x6 Jacobian of a world point on ``link``: rows [J_v; J_w], or [J_w; J_v] (Eq. 3)."""
+        jv = self.linear_jacobians(np.asarray(point, dtype=float)[None], [link])[0]
+        jw = self.angular_jacobian(link)
+        return np.vstack([jw, jv] if paper_order else [jv, jw])
+
+    def flange_jacobian(self) -> np.ndarray:
+        """6x6 Jacobian of the flange: rows [J_v; J_w] (MuJoCo order)."""
+        return self.point_jacobian(6, self.data.site_xpos[self._site])
+
+    # ---- helpers -----------------------------------------------------------------------------
+    @property
+    def joint_qpos_adr(self) -> np.ndarray:
+        """Addresses of the six robot joints in ``qpos``, shape (6,)."""
+        return self._qadr.copy()
+
+    @property
+    def joint_dof_adr(self) -> np.ndarray:
+        """Addresses of the six robot joints in ``qvel``, shape (6,)."""
+        return self._dofadr.copy()
+
+    @property
+    def link_body_ids(self) -> np.ndarray:
+        """Body ids of links 1..6, shape (6,)."""
+        return self._link_body.copy()
+
+    @staticmethod
+    def _check_link(link: int) -> int:
+        link = int(link)
+        if not 1 <= link <= 6:
+            raise ValueError(f"link must be in 1..6, got {link}")
+        return link

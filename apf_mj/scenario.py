@@ -1,0 +1,367 @@
+"""Scenario files: TOML, read with the standard library, validated into a frozen :class:`Scenario`.
+
+A scenario names the robot, the start (joint angles, or a flange pose with ``ik``), the goal (a
+flange pose, or joint angles turned into one), the obstacles and the planner settings. Angles may
+be numbers or short expressions of ``pi`` (``"-pi/1.7"``, ``"4*pi/3"``), as the paper writes them.
+See ``README.md`` ("Scenario files") for every key.
+
+Every bad input raises :class:`~apf_mj.errors.ScenarioError` naming the file, the key and what was
+expected; the command line prints that one line and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+import operator
+import sys
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ScenarioError
+from .obstacles import Gantry, Obstacle, Sphere
+from .rotations import euler_zyx_to_matrix, matrix_to_euler_zyx, matrix_to_quat
+from .settings import PlannerSettings, SimulationSettings
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["Pose", "Start", "Scenario", "load_scenario", "parse_angle", "SCENARIO_DIR"]
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+ROBOTS = ("ur5",)
+IK_CHOICES = ("all",)
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A flange pose: position [m], shape (3,), and unit quaternion (w, x, y, z)."""
+
+    position: tuple[float, float, float]
+    quat: tuple[float, float, float, float]
+
+    @classmethod
+    def from_matrix(cls, t: np.ndarray) -> Pose:
+        t = np.asarray(t, dtype=float)
+        return cls(tuple(float(x) for x in t[:3, 3]), tuple(float(x) for x in matrix_to_quat(t[:3, :3])))
+
+    def matrix(self) -> np.ndarray:
+        """The pose as a 4x4 homogeneous matrix."""
+        from .rotations import quat_to_matrix
+
+        t = np.eye(4)
+        t[:3, :3] = quat_to_matrix(self.quat)
+        t[:3, 3] = self.position
+        return t
+
+    def euler_zyx(self) -> np.ndarray:
+        """(yaw, pitch, roll) [rad], the paper's tables' convention."""
+        return matrix_to_euler_zyx(self.matrix()[:3, :3])
+
+
+@dataclass(frozen=True)
+class Start:
+    """The start: joint angles q [rad], or a flange pose whose IK solutions are the starts."""
+
+    q: tuple[float, ...] | None = None
+    pose: Pose | None = None
+    ik: str | int | None = None  # "all": one episode per IK solution; an int: that solution
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One planning problem, as read from a scenario file (see the module docstring)."""
+
+    name: str
+    start: Start
+    goal: Pose
+    obstacles: tuple[Obstacle, ...] = ()
+    planner: PlannerSettings = field(default_factory=PlannerSettings)
+    simulation: SimulationSettings = field(default_factory=SimulationSettings)
+    description: str = ""
+    robot: str = "ur5"
+    goal_q: tuple[float, ...] | None = None  # when the goal was given as joint angles
+    path: str | None = None
+
+    def with_start_q(self, q) -> Scenario:
+        """A copy whose start is the joint configuration q [rad]."""
+        return replace(self, start=Start(q=tuple(float(x) for x in q)))
+
+    def start_configurations(self) -> np.ndarray:
+        """Every start joint configuration of this scenario, shape (k, 6) [rad].
+
+        One row for a ``q`` start; one per IK solution for a pose start with ``ik = "all"``.
+        """
+        if self.start.q is not None:
+            return np.array([self.start.q])
+        from .ik import ik_solutions
+
+        sols = ik_solutions(self.start.pose.matrix())
+        if isinstance(self.start.ik, int):
+            if not 0 <= self.start.ik < len(sols):
+                raise ScenarioError(
+                    self.path, "start.ik", f"an index below {len(sols)} (IK solutions)", self.start.ik
+                )
+            return sols[self.start.ik : self.start.ik + 1]
+        return sols
+
+
+# ---------------------------------------------------------------------------------------------
+# Angle expressions
+_OPS = {
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+    ast.Pow: operator.pow,
+    ast.USub: operator.neg,
+    ast.UAdd: operator.pos,
+}
+
+
+def parse_angle(text: str) -> float:
+    """Evaluate a number or an arithmetic expression of ``pi`` ("-pi/1.7", "4*pi/3") [rad]."""
+
+    def ev(node):
+        if isinstance(node, ast.Expression):
+            return ev(node.body)
+        if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+            return float(node.value)
+        if isinstance(node, ast.Name) and node.id == "pi":
+            return math.pi
+        if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
+            return _OPS[type(node.op)](ev(node.left), ev(node.right))
+        if isinstance(node, ast.UnaryOp) and type(node.op) in _OPS:
+            return _OPS[type(node.op)](ev(node.operand))
+        raise ValueError(text)
+
+    try:
+        value = ev(ast.parse(text.strip(), mode="eval"))
+    except (SyntaxError, ValueError, ZeroDivisionError, TypeError, OverflowError):
+        raise ValueError(f"cannot read {text!r} as a number or an expression of pi") from None
+    return float(value)
+
+
+# ---------------------------------------------------------------------------------------------
+class _Reader:
+    """Typed look-ups into a TOML table that raise ScenarioError with the full key."""
+
+    def __init__(self, path: str | Path | None):
+        self.path = None if path is None else str(path)
+
+    def fail(self, key: str, expected: str, got: Any = None):
+        raise ScenarioError(self.path, key, expected, got)
+
+    def table(self, d: dict, key: str, prefix: str, *, required: bool = True) -> dict | None:
+        full = f"{prefix}{key}"
+        if key not in d:
+            if required:
+                self.fail(full, "a table (it is missing)")
+            return None
+        if not isinstance(d[key], dict):
+            self.fail(full, "a table", d[key])
+        return d[key]
+
+    def check_keys(self, d: dict, allowed, prefix: str, where: str):
+        for k in d:
+            if k not in allowed:
+                self.fail(f"{prefix}{k}", f"one of {sorted(allowed)} in {where} (unknown key)")
+
+    def number(self, value: Any, key: str, *, angle: bool = False, positive: bool = False) -> float:
+        if isinstance(value, bool):
+            self.fail(key, "a number", value)
+        if angle and isinstance(value, str):
+            try:
+                value = parse_angle(value)
+            except ValueError as exc:
+                self.fail(key, f"a number ({exc})")
+        if not isinstance(value, (int, float)):
+            self.fail(key, "a number" + (" or an expression of pi" if angle else ""), value)
+        value = float(value)
+        if not math.isfinite(value):
+            self.fail(key, "a finite number", value)
+        if positive and value <= 0:
+            self.fail(key, "a number > 0", value)
+        return value
+
+    def vector(self, value: Any, key: str, n: int, *, angle: bool = False) -> tuple[float, ...]:
+        if not isinstance(value, list) or len(value) != n:
+            self.fail(key, f"a list of {n} numbers", value)
+        return tuple(self.number(v, f"{key}[{i}]", angle=angle) for i, v in enumerate(value))
+
+
+def _read_pose(r: _Reader, d: dict, prefix: str, *, allow_q: bool) -> tuple[Pose | None, tuple | None]:
+    """A pose table: position + (euler_zyx | quat), or q when allowed. Returns (pose, q)."""
+    has_q = "q" in d
+    has_pos = "position" in d
+    rot_keys = [k for k in ("euler_zyx", "quat") if k in d]
+    if has_q and (has_pos or rot_keys):
+        r.fail(f"{prefix}q", "either q or position + orientation, not both (the pose is given twice)")
+    if len(rot_keys) == 2:
+        r.fail(f"{prefix}quat", "either euler_zyx or quat, not both (orientation given twice)")
+    if has_q:
+        if not allow_q:
+            r.fail(f"{prefix}q", "no joint angles here")
+        return None, r.vector(d["q"], f"{prefix}q", 6, angle=True)
+    if not has_pos:
+        r.fail(f"{prefix}position", "a list of 3 numbers [m] (or q, joint angles [rad])")
+    if not rot_keys:
+        r.fail(f"{prefix}euler_zyx", "the orientation: euler_zyx = [yaw, pitch, roll] or quat")
+    position = r.vector(d["position"], f"{prefix}position", 3)
+    if rot_keys[0] == "euler_zyx":
+        e = r.vector(d["euler_zyx"], f"{prefix}euler_zyx", 3, angle=True)
+        quat = matrix_to_quat(euler_zyx_to_matrix(*e))
+    else:
+        qv = np.array(r.vector(d["quat"], f"{prefix}quat", 4))
+        norm = float(np.linalg.norm(qv))
+        if norm < 1e-9:
+            r.fail(f"{prefix}quat", "a non-zero quaternion (w, x, y, z)", d["quat"])
+        quat = qv / norm
+    return Pose(position, tuple(float(x) for x in quat)), None
+
+
+def _read_obstacle(r: _Reader, d: Any, key: str) -> Obstacle:
+    if not isinstance(d, dict):
+        r.fail(key, "a table (use [[obstacles]])", d)
+    kind = d.get("type")
+    specs = {
+        "sphere": (Sphere, {"center": 3, "radius": None}, {}),
+        "gantry": (
+            Gantry,
+            {"center": 3, "bore_radius": None, "outer_radius": None, "length": None},
+            {"axis": 3, "segments": "int"},
+        ),
+    }
+    if kind not in specs:
+        r.fail(f"{key}.type", f"one of {sorted(specs)}", kind)
+    cls, required, optional = specs[kind]
+    allowed = {"type", "name", *required, *optional}
+    r.check_keys(d, allowed, f"{key}.", f"a {kind} obstacle")
+    kwargs: dict[str, Any] = {}
+    for k, n in {**required, **optional}.items():
+        if k not in d:
+            if k in required:
+                r.fail(f"{key}.{k}", f"a value for the {kind} (it is missing)")
+            continue
+        if n == "int":
+            if isinstance(d[k], bool) or not isinstance(d[k], int):
+                r.fail(f"{key}.{k}", "a whole number", d[k])
+            kwargs[k] = d[k]
+        elif n is None:
+            kwargs[k] = r.number(d[k], f"{key}.{k}", positive=True)
+        else:
+            kwargs[k] = r.vector(d[k], f"{key}.{k}", n)
+    if kind == "gantry" and kwargs["bore_radius"] >= kwargs["outer_radius"]:
+        r.fail(
+            f"{key}.bore_radius",
+            f"a bore radius below outer_radius ({kwargs['outer_radius']})",
+            kwargs["bore_radius"],
+        )
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:
+        r.fail(key, f"a valid {kind} ({exc})")
+
+
+def _read_settings(r: _Reader, d: dict | None, cls, key: str):
+    if d is None:
+        return cls()
+    names = {f.name for f in fields(cls)}
+    r.check_keys(d, names, f"{key}.", f"[{key}]")
+    kwargs = {}
+    defaults = cls()
+    for k, v in d.items():
+        default = getattr(defaults, k)
+        # Let TOML integers stand for floats; everything else must match the default's type.
+        if isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if type(v) is not type(default):
+            r.fail(f"{key}.{k}", f"a {type(default).__name__} (default {default!r})", v)
+        kwargs[k] = v
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:
+        name = str(exc).split(":", 1)[0]
+        r.fail(f"{key}.{name}", str(exc).split(":", 1)[-1].strip())
+
+
+def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
+    """Validate a scenario given as a dict (the parsed TOML) and build it."""
+    from .dh import fk_flange
+
+    r = _Reader(path)
+    top = {"name", "description", "robot", "start", "goal", "obstacles", "planner", "simulation"}
+    r.check_keys(data, top, "", "the top level")
+    if "name" not in data:
+        r.fail("name", "a string naming the scenario (it is missing)")
+    if not isinstance(data["name"], str) or not data["name"].strip():
+        r.fail("name", "a non-empty string", data["name"])
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        r.fail("description", "a string", description)
+    robot = data.get("robot", "ur5")
+    if robot not in ROBOTS:
+        r.fail("robot", f"one of {list(ROBOTS)}", robot)
+
+    start_d = r.table(data, "start", "")
+    r.check_keys(start_d, {"q", "position", "euler_zyx", "quat", "ik"}, "start.", "[start]")
+    start_pose, start_q = _read_pose(r, start_d, "start.", allow_q=True)
+    ik = start_d.get("ik")
+    if start_q is not None and ik is not None:
+        r.fail("start.ik", "no ik with a joint-angle start (ik expands a pose start)")
+    if start_pose is not None:
+        if ik is None:
+            r.fail("start.ik", f'"all" or a solution index (the start is a pose); one of {IK_CHOICES}')
+        if isinstance(ik, bool) or not (ik in IK_CHOICES or (isinstance(ik, int) and ik >= 0)):
+            r.fail("start.ik", '"all" or a solution index >= 0', ik)
+    start = Start(q=start_q, pose=start_pose, ik=ik)
+
+    goal_d = r.table(data, "goal", "")
+    r.check_keys(goal_d, {"q", "position", "euler_zyx", "quat"}, "goal.", "[goal]")
+    goal, goal_q = _read_pose(r, goal_d, "goal.", allow_q=True)
+    if goal is None:
+        goal = Pose.from_matrix(fk_flange(goal_q))
+
+    obstacles_d = data.get("obstacles", [])
+    if not isinstance(obstacles_d, list):
+        r.fail("obstacles", "an array of tables ([[obstacles]])", obstacles_d)
+    obstacles = tuple(_read_obstacle(r, o, f"obstacles[{i}]") for i, o in enumerate(obstacles_d))
+
+    planner = _read_settings(r, r.table(data, "planner", "", required=False), PlannerSettings, "planner")
+    simulation = _read_settings(
+        r, r.table(data, "simulation", "", required=False), SimulationSettings, "simulation"
+    )
+    return Scenario(
+        name=data["name"],
+        start=start,
+        goal=goal,
+        obstacles=obstacles,
+        planner=planner,
+        simulation=simulation,
+        description=description,
+        robot=robot,
+        goal_q=goal_q,
+        path=None if path is None else str(path),
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file. A bare name (``paper_gantry``) looks in ``scenarios/``."""
+    p = Path(path)
+    if not p.exists() and p.suffix == "" and (SCENARIO_DIR / f"{p.name}.toml").exists():
+        p = SCENARIO_DIR / f"{p.name}.toml"
+    if not p.is_file():
+        known = sorted(x.stem for x in SCENARIO_DIR.glob("*.toml")) if SCENARIO_DIR.is_dir() else []
+        raise ScenarioError(p, "(file)", f"an existing scenario file; shipped scenarios: {known}")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(p, "(syntax)", f"valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(p, "(file)", "a UTF-8 text file") from None
+    return scenario_from_dict(data, p)
