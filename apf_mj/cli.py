@@ -55,7 +55,9 @@ def _scene_summary(path: str) -> str:
     if scenario.goal_q is not None:
         kin.update(scenario.goal_q)
         clear, cap, _ = min_clearance(kin, scenario.obstacles)
-        lines.append(f"  goal q = {np.round(scenario.goal_q, 4).tolist()}: clearance {clear:.3f} m ({cap})")
+        lines.append(
+            f"  goal q = {np.round(scenario.goal_q, 4).tolist()}: clearance {clear:.3f} m ({cap})"
+        )
     return "\n".join(lines)
 
 

@@ -16,7 +16,7 @@ __all__ = ["UR5_DH", "DHTable", "dh_transform", "fk_frames", "fk_flange"]
 
 @dataclass(frozen=True)
 class DHTable:
-    """A modified-DH table: row i holds a_{i-1} [m], alpha_{i-1} [rad], d_i [m], theta offset [rad]."""
+    """A modified-DH table: row i holds a_{i-1} [m], alpha_{i-1} [rad], d_i [m], offset [rad]."""
 
     a: tuple[float, ...]
     alpha: tuple[float, ...]
@@ -26,7 +26,9 @@ class DHTable:
     def __post_init__(self):
         n = len(self.a)
         if not (len(self.alpha) == len(self.d) == len(self.offset) == n) or n == 0:
-            raise ValueError("DH table columns a, alpha, d, offset must have the same non-zero length")
+            raise ValueError(
+                "DH table columns a, alpha, d, offset must have the same non-zero length"
+            )
 
     @property
     def njoints(self) -> int:

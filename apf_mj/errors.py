@@ -1,4 +1,4 @@
-"""The project's exceptions: one base class, messages that name the file, the key and what was expected."""
+"""The project's exceptions: one base class; messages name the file, the key, the expectation."""
 
 from __future__ import annotations
 

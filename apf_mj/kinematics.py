@@ -37,7 +37,9 @@ class Kinematics:
             self._site = model.site("flange").id
             cap_geoms = [model.geom(c.name).id for c in UR5_CAPSULES]
         except KeyError as exc:
-            raise ValueError(f"model has no UR5 element {exc}; build it with apf_mj.robot") from None
+            raise ValueError(
+                f"model has no UR5 element {exc}; build it with apf_mj.robot"
+            ) from None
         self._qadr = model.jnt_qposadr[self._jnt]
         self._dofadr = model.jnt_dofadr[self._jnt]
         self._cap_geom = np.array(cap_geoms)
@@ -93,7 +95,7 @@ class Kinematics:
         g = self._cap_geom
         centre = self.data.geom_xpos[g]
         axis = self.data.geom_xmat[g].reshape(-1, 3, 3)[:, :, 2]
-        half = (self._cap_half[:, None] * axis)
+        half = self._cap_half[:, None] * axis
         return np.stack([centre - half, centre + half], axis=1)
 
     # ---- Jacobians ---------------------------------------------------------------------------

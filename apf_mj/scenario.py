@@ -48,7 +48,9 @@ class Pose:
     @classmethod
     def from_matrix(cls, t: np.ndarray) -> Pose:
         t = np.asarray(t, dtype=float)
-        return cls(tuple(float(x) for x in t[:3, 3]), tuple(float(x) for x in matrix_to_quat(t[:3, :3])))
+        return cls(
+            tuple(float(x) for x in t[:3, 3]), tuple(float(x) for x in matrix_to_quat(t[:3, :3]))
+        )
 
     def matrix(self) -> np.ndarray:
         """The pose as a 4x4 homogeneous matrix."""
@@ -105,7 +107,10 @@ class Scenario:
         if isinstance(self.start.ik, int):
             if not 0 <= self.start.ik < len(sols):
                 raise ScenarioError(
-                    self.path, "start.ik", f"an index below {len(sols)} (IK solutions)", self.start.ik
+                    self.path,
+                    "start.ik",
+                    f"an index below {len(sols)} (IK solutions)",
+                    self.start.ik,
                 )
             return sols[self.start.ik : self.start.ik + 1]
         return sols
@@ -195,13 +200,17 @@ class _Reader:
         return tuple(self.number(v, f"{key}[{i}]", angle=angle) for i, v in enumerate(value))
 
 
-def _read_pose(r: _Reader, d: dict, prefix: str, *, allow_q: bool) -> tuple[Pose | None, tuple | None]:
+def _read_pose(
+    r: _Reader, d: dict, prefix: str, *, allow_q: bool
+) -> tuple[Pose | None, tuple | None]:
     """A pose table: position + (euler_zyx | quat), or q when allowed. Returns (pose, q)."""
     has_q = "q" in d
     has_pos = "position" in d
     rot_keys = [k for k in ("euler_zyx", "quat") if k in d]
     if has_q and (has_pos or rot_keys):
-        r.fail(f"{prefix}q", "either q or position + orientation, not both (the pose is given twice)")
+        r.fail(
+            f"{prefix}q", "either q or position + orientation, not both (the pose is given twice)"
+        )
     if len(rot_keys) == 2:
         r.fail(f"{prefix}quat", "either euler_zyx or quat, not both (orientation given twice)")
     if has_q:
@@ -316,7 +325,9 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
         r.fail("start.ik", "no ik with a joint-angle start (ik expands a pose start)")
     if start_pose is not None:
         if ik is None:
-            r.fail("start.ik", f'"all" or a solution index (the start is a pose); one of {IK_CHOICES}')
+            r.fail(
+                "start.ik", f'"all" or a solution index (the start is a pose); one of {IK_CHOICES}'
+            )
         if isinstance(ik, bool) or not (ik in IK_CHOICES or (isinstance(ik, int) and ik >= 0)):
             r.fail("start.ik", '"all" or a solution index >= 0', ik)
     start = Start(q=start_q, pose=start_pose, ik=ik)
@@ -332,7 +343,9 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
         r.fail("obstacles", "an array of tables ([[obstacles]])", obstacles_d)
     obstacles = tuple(_read_obstacle(r, o, f"obstacles[{i}]") for i, o in enumerate(obstacles_d))
 
-    planner = _read_settings(r, r.table(data, "planner", "", required=False), PlannerSettings, "planner")
+    planner = _read_settings(
+        r, r.table(data, "planner", "", required=False), PlannerSettings, "planner"
+    )
     simulation = _read_settings(
         r, r.table(data, "simulation", "", required=False), SimulationSettings, "simulation"
     )

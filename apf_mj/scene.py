@@ -138,7 +138,9 @@ def _add_cameras(spec: mujoco.MjSpec, obstacles: tuple[Obstacle, ...]) -> None:
         side = 1.0 if np.dot(-centre, axis) >= 0 else -1.0
         cpos = centre + side * axis * (gantry.length / 2 + 2.2 * gantry.outer_radius + 0.6)
         up = (0.0, 0.0, 1.0) if abs(axis[2]) < 0.9 else (0.0, 1.0, 0.0)
-        world.add_camera(name="gantry_axis", pos=cpos.tolist(), xyaxes=look_at_xyaxes(cpos, centre, up))
+        world.add_camera(
+            name="gantry_axis", pos=cpos.tolist(), xyaxes=look_at_xyaxes(cpos, centre, up)
+        )
     else:
         cpos = np.array([0.35, -2.2, 0.6])
         world.add_camera(name="gantry_axis", pos=cpos.tolist(), xyaxes=look_at_xyaxes(cpos, target))

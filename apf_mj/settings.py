@@ -55,8 +55,13 @@ class PlannerSettings:
             raise ValueError(
                 f"gantry_field: expected one of {list(FIELD_VARIANTS)}, got {self.gantry_field!r}"
             )
-        for name in ("step_size", "influence_distance", "position_tolerance",
-                     "orientation_tolerance", "minimum_threshold"):
+        for name in (
+            "step_size",
+            "influence_distance",
+            "position_tolerance",
+            "orientation_tolerance",
+            "minimum_threshold",
+        ):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name}: expected a number > 0, got {getattr(self, name)!r}")
         if self.points_per_capsule < 2:

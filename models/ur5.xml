@@ -21,38 +21,38 @@
     <body name="base">
       <inertial pos="0 0 0.04" quat="0.5 0.5 -0.5 0.5" mass="4" diaginertia="0.0113 0.0072 0.0072"/>
       <geom name="base_visual" class="visual" size="0.075 0.043" pos="0 0 0.043" type="cylinder" rgba="0.2 0.2 0.25 1"/>
-      <body name="shoulder_link" pos="0 0 0.089159">
+      <body name="shoulder_link" pos="0 0 0.089159" gravcomp="1">
         <inertial pos="0 -0.067925 0" quat="0.707107 0.707107 0 0" mass="3.7" diaginertia="0.00896509 0.00896509 0.00654946"/>
-        <joint name="shoulder_pan" range="-6.28319 6.28319"/>
+        <joint name="shoulder_pan" range="-6.28319 6.28319" actuatorgravcomp="true"/>
         <geom name="shoulder" class="collision" size="0.0595 0.067925" pos="0 -0.067925 0" quat="0.707107 -0.707107 0 0" type="capsule"/>
         <geom name="shoulder_visual" class="visual" size="0.0595 0.067925" pos="0 -0.067925 0" quat="0.707107 -0.707107 0 0" type="capsule" rgba="0.75 0.78 0.82 1"/>
-        <body name="upper_arm_link" quat="0.707107 0.707107 0 0">
+        <body name="upper_arm_link" quat="0.707107 0.707107 0 0" gravcomp="1">
           <inertial pos="-0.2125 0 0.13585" quat="0.5 0.5 0.5 0.5" mass="8.393" diaginertia="0.131578 0.131578 0.0104913"/>
-          <joint name="shoulder_lift" range="-6.28319 6.28319"/>
+          <joint name="shoulder_lift" range="-6.28319 6.28319" actuatorgravcomp="true"/>
           <geom name="upper_arm" class="collision" size="0.05 0.2125" pos="-0.2125 0 0.13585" quat="0.707107 0 0.707107 0" type="capsule"/>
           <geom name="upper_arm_visual" class="visual" size="0.05 0.2125" pos="-0.2125 0 0.13585" quat="0.707107 0 0.707107 0" type="capsule" rgba="0.75 0.78 0.82 1"/>
-          <body name="forearm_link" pos="-0.425 0 0">
+          <body name="forearm_link" pos="-0.425 0 0" gravcomp="1">
             <inertial pos="-0.196125 0 0.01615" quat="0.5 0.5 0.5 0.5" mass="2.33" diaginertia="0.0306936 0.0306936 0.00163828"/>
-            <joint name="elbow" range="-3.14159 3.14159"/>
+            <joint name="elbow" range="-3.14159 3.14159" actuatorgravcomp="true"/>
             <geom name="elbow" class="collision" size="0.0595 0.05985" pos="0 0 0.076" type="capsule"/>
             <geom name="elbow_visual" class="visual" size="0.0595 0.05985" pos="0 0 0.076" type="capsule" rgba="0.25 0.45 0.75 1"/>
             <geom name="forearm" class="collision" size="0.0375 0.196125" pos="-0.196125 0 0.01615" quat="0.707107 0 0.707107 0" type="capsule"/>
             <geom name="forearm_visual" class="visual" size="0.0375 0.196125" pos="-0.196125 0 0.01615" quat="0.707107 0 0.707107 0" type="capsule" rgba="0.75 0.78 0.82 1"/>
-            <body name="wrist_1_link" pos="-0.39225 0 0.10915">
+            <body name="wrist_1_link" pos="-0.39225 0 0.10915" gravcomp="1">
               <inertial pos="0 0 -0.0465" mass="1.219" diaginertia="0.00133974 0.00133974 0.000922301"/>
-              <joint name="wrist_1" range="-6.28319 6.28319"/>
+              <joint name="wrist_1" range="-6.28319 6.28319" actuatorgravcomp="true"/>
               <geom name="wrist_1" class="collision" size="0.0389 0.0465" pos="0 0 -0.0465" quat="0 1 0 0" type="capsule"/>
               <geom name="wrist_1_visual" class="visual" size="0.0389 0.0465" pos="0 0 -0.0465" quat="0 1 0 0" type="capsule" rgba="0.75 0.78 0.82 1"/>
-              <body name="wrist_2_link" pos="0 -0.09465 0" quat="0.707107 0.707107 0 0">
+              <body name="wrist_2_link" pos="0 -0.09465 0" quat="0.707107 0.707107 0 0" gravcomp="1">
                 <inertial pos="0 0 -0.047325" mass="1.219" diaginertia="0.00137357 0.00137357 0.00092705"/>
-                <joint name="wrist_2" range="-6.28319 6.28319"/>
+                <joint name="wrist_2" range="-6.28319 6.28319" actuatorgravcomp="true"/>
                 <geom name="wrist_2_housing" class="collision" size="0.039 0.047325" pos="0 0 -0.047325" quat="0 1 0 0" type="capsule"/>
                 <geom name="wrist_2_housing_visual" class="visual" size="0.039 0.047325" pos="0 0 -0.047325" quat="0 1 0 0" type="capsule" rgba="0.25 0.45 0.75 1"/>
                 <geom name="wrist_2" class="collision" size="0.039 0.03" pos="0 0.03 0" quat="0.707107 0.707107 0 0" type="capsule"/>
                 <geom name="wrist_2_visual" class="visual" size="0.039 0.03" pos="0 0.03 0" quat="0.707107 0.707107 0 0" type="capsule" rgba="0.75 0.78 0.82 1"/>
-                <body name="wrist_3_link" pos="0 0.0823 0" quat="0.707107 -0.707107 0 0">
+                <body name="wrist_3_link" pos="0 0.0823 0" quat="0.707107 -0.707107 0 0" gravcomp="1">
                   <inertial pos="0 0 -0.01115" quat="0.5 0.5 -0.5 0.5" mass="0.1879" diaginertia="0.000173714 9.46435e-05 9.46435e-05"/>
-                  <joint name="wrist_3" range="-6.28319 6.28319"/>
+                  <joint name="wrist_3" range="-6.28319 6.28319" actuatorgravcomp="true"/>
                   <geom name="wrist_3" class="collision" size="0.043 0.01115" pos="0 0 -0.01115" quat="0 1 0 0" type="capsule"/>
                   <geom name="wrist_3_visual" class="visual" size="0.043 0.01115" pos="0 0 -0.01115" quat="0 1 0 0" type="capsule" rgba="0.75 0.78 0.82 1"/>
                   <site name="flange" size="0.01" rgba="1 0.6 0 1"/>

@@ -1,0 +1,101 @@
+"""A solid sphere obstacle (the paper's first experiment)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .base import (
+    OBSTACLE_CONAFFINITY,
+    OBSTACLE_CONTYPE,
+    OBSTACLE_GROUP,
+    Obstacle,
+    as_points,
+    check_capsule,
+    check_positive,
+    check_vec3,
+)
+
+__all__ = ["Sphere"]
+
+
+@dataclass(frozen=True)
+class Sphere(Obstacle):
+    """A solid sphere.
+
+    Attributes:
+        center: the centre, three finite numbers [m], world frame (stored as a tuple of floats).
+        radius: the radius [m], > 0.
+
+    Raises:
+        ValueError: on a non-finite centre or a radius that is not a finite number > 0; the
+            message names the field (``Sphere.center`` / ``Sphere.radius``).
+    """
+
+    center: tuple[float, float, float]
+    radius: float
+
+    #: Opaque colour of the MuJoCo geom (r, g, b, a).
+    RGBA = (0.85, 0.25, 0.2, 1.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", check_vec3("Sphere", "center", self.center))
+        object.__setattr__(self, "radius", check_positive("Sphere", "radius", self.radius))
+
+    # ---------------------------------------------------------------- analytic geometry
+
+    def distance(self, points: np.ndarray) -> np.ndarray | float:
+        """Signed distance [m] ``|p - center| - radius``: points (n, 3) -> (n,), (3,) -> float."""
+        p, single = as_points(points)
+        d = np.linalg.norm(p - np.asarray(self.center), axis=1) - self.radius
+        return float(d[0]) if single else d
+
+    def closest_points(self, points: np.ndarray) -> np.ndarray:
+        """Nearest surface points [m], shape (n, 3) (or (3,)): ``center + radius * unit(p - c)``.
+
+        At the centre itself every surface point is nearest; +x of the world is returned.
+        """
+        p, single = as_points(points)
+        c = np.asarray(self.center)
+        v = p - c
+        n = np.linalg.norm(v, axis=1)
+        at_center = n == 0.0
+        u = np.empty_like(v)
+        u[~at_center] = v[~at_center] / n[~at_center, None]
+        u[at_center] = (1.0, 0.0, 0.0)
+        out = c + self.radius * u
+        return out[0] if single else out
+
+    def capsule_distance(self, p0, p1, radius: float) -> float:
+        """Exact signed distance [m] from the capsule (p0-p1, radius) to the sphere surface.
+
+        The distance from the centre to the segment (clamped projection) minus both radii.
+        """
+        a, b, r = check_capsule(p0, p1, radius)
+        c = np.asarray(self.center)
+        d = b - a
+        dd = float(d @ d)
+        t = 0.0 if dd == 0.0 else min(1.0, max(0.0, float((c - a) @ d) / dd))
+        q = a + t * d - c
+        return math.sqrt(float(q @ q)) - self.radius - r
+
+    # ---------------------------------------------------------------- MuJoCo geometry
+
+    def add_to_spec(self, spec: mujoco.MjSpec, name: str) -> None:
+        """Add a static body ``name`` at the centre with one sphere geom, also named ``name``.
+
+        The geom has contype=2, conaffinity=1, group 1 and an opaque rgba (:attr:`RGBA`).
+        """
+        body = spec.worldbody.add_body(name=name, pos=list(self.center))
+        body.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[self.radius, 0.0, 0.0],
+            contype=OBSTACLE_CONTYPE,
+            conaffinity=OBSTACLE_CONAFFINITY,
+            group=OBSTACLE_GROUP,
+            rgba=list(self.RGBA),
+        )

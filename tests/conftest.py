@@ -1,0 +1,21 @@
+import numpy as np
+import pytest
+
+from apf_mj.scenario import SCENARIO_DIR, load_scenario
+from apf_mj.scene import build_scene
+
+PI = np.pi
+TABLE2_START = (-PI / 1.7, -PI / 3, PI / 4, PI / 6, PI / 4, PI / 20)
+TABLE2_GOAL = (-PI / 0.9, -PI / 6, PI / 4, PI / 3, -PI / 4, PI / 20)
+TABLE3_START = (4 * PI / 3, -PI / 2, 0, 0, PI, 0)
+TABLE3_GOAL = (7 * PI / 6, -PI / 8, PI / 6, PI / 8, 3 * PI / 4, PI / 4)
+
+
+@pytest.fixture(scope="session")
+def gantry_scene():
+    return build_scene(load_scenario(SCENARIO_DIR / "paper_gantry.toml"))
+
+
+@pytest.fixture(scope="session")
+def sphere_scene():
+    return build_scene(load_scenario(SCENARIO_DIR / "paper_sphere.toml"))
