@@ -50,6 +50,7 @@ class Kinematics:
         """Link (1..6) that carries each capsule, shape (ncapsules,)."""
         self.capsule_names = tuple(c.name for c in UR5_CAPSULES)
         self.q = np.zeros(6)
+        self._joint_numbers = np.arange(1, 7)
 
     # ----------------------------------------------------------------------------------------
     def update(self, q) -> None:
@@ -113,9 +114,14 @@ class Kinematics:
         links = np.asarray(links).reshape(-1)
         axes = self.data.xaxis[self._jnt]  # (6, 3), z_{j} in the world
         anchors = self.data.xanchor[self._jnt]  # (6, 3), origin o_j on the axis
-        jac = np.cross(axes[None, :, :], points[:, None, :] - anchors[None, :, :])  # (n, 6, 3)
-        jac *= (np.arange(1, 7)[None, :] <= links[:, None])[:, :, None]
-        return jac.transpose(0, 2, 1)
+        r = points[:, None, :] - anchors[None, :, :]  # (n, 6, 3)
+        jac = np.empty((len(points), 3, 6))
+        # z x r written out: np.cross costs ~30 us of overhead on arrays this small.
+        jac[:, 0] = axes[:, 1] * r[:, :, 2] - axes[:, 2] * r[:, :, 1]
+        jac[:, 1] = axes[:, 2] * r[:, :, 0] - axes[:, 0] * r[:, :, 2]
+        jac[:, 2] = axes[:, 0] * r[:, :, 1] - axes[:, 1] * r[:, :, 0]
+        jac *= (self._joint_numbers[None, :] <= links[:, None])[:, None, :]
+        return jac
 
     def angular_jacobian(self, link: int) -> np.ndarray:
         """Angular Jacobian J_w of Eq. (4)/(7) for a point on ``link``, shape (3, 6)."""
@@ -131,8 +137,15 @@ class Kinematics:
         return np.vstack([jw, jv] if paper_order else [jv, jw])
 
     def flange_jacobian(self) -> np.ndarray:
-        """6x6 Jacobian of the flange: rows [J_v; J_w] (MuJoCo order)."""
-        return self.point_jacobian(6, self.data.site_xpos[self._site])
+        """6x6 Jacobian of the flange: rows [J_v; J_w] (MuJoCo order). Every joint moves it."""
+        axes = self.data.xaxis[self._jnt]
+        r = self.data.site_xpos[self._site] - self.data.xanchor[self._jnt]  # (6, 3)
+        jac = np.empty((6, 6))
+        jac[0] = axes[:, 1] * r[:, 2] - axes[:, 2] * r[:, 1]
+        jac[1] = axes[:, 2] * r[:, 0] - axes[:, 0] * r[:, 2]
+        jac[2] = axes[:, 0] * r[:, 1] - axes[:, 1] * r[:, 0]
+        jac[3:] = axes.T
+        return jac
 
     # ---- helpers -----------------------------------------------------------------------------
     @property

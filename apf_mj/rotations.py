@@ -86,9 +86,16 @@ def orientation_error(q_goal, q_current) -> np.ndarray:
     qc = np.asarray(q_current, dtype=float)
     if qf @ qc < 0.0:
         qc = -qc
-    eta_f, eps_f = qf[0], qf[1:]
-    eta_c, eps_c = qc[0], qc[1:]
-    return eta_c * eps_f - eta_f * eps_c - np.cross(eps_f, eps_c)
+    eta_f, fx, fy, fz = qf
+    eta_c, cx, cy, cz = qc
+    # eta_c eps_f - eta_f eps_c - eps_f x eps_c, written out (np.cross is slow on 3-vectors).
+    return np.array(
+        [
+            eta_c * fx - eta_f * cx - (fy * cz - fz * cy),
+            eta_c * fy - eta_f * cy - (fz * cx - fx * cz),
+            eta_c * fz - eta_f * cz - (fx * cy - fy * cx),
+        ]
+    )
 
 
 def quat_angle(q_a, q_b) -> float:

@@ -71,6 +71,7 @@ class Start:
     """The start: joint angles q [rad], or a flange pose whose IK solutions are the starts."""
 
     q: tuple[float, ...] | None = None
+    q_list: tuple[tuple[float, ...], ...] | None = None  # several joint-angle starts
     pose: Pose | None = None
     ik: str | int | None = None  # "all": one episode per IK solution; an int: that solution
 
@@ -101,6 +102,8 @@ class Scenario:
         """
         if self.start.q is not None:
             return np.array([self.start.q])
+        if self.start.q_list is not None:
+            return np.array(self.start.q_list)
         from .ik import ik_solutions
 
         sols = ik_solutions(self.start.pose.matrix())
@@ -318,8 +321,20 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
         r.fail("robot", f"one of {list(ROBOTS)}", robot)
 
     start_d = r.table(data, "start", "")
-    r.check_keys(start_d, {"q", "position", "euler_zyx", "quat", "ik"}, "start.", "[start]")
-    start_pose, start_q = _read_pose(r, start_d, "start.", allow_q=True)
+    r.check_keys(
+        start_d, {"q", "q_list", "position", "euler_zyx", "quat", "ik"}, "start.", "[start]"
+    )
+    q_list = None
+    if "q_list" in start_d:
+        if set(start_d) != {"q_list"}:
+            r.fail("start.q_list", "q_list alone (the start is given twice)")
+        v = start_d["q_list"]
+        if not isinstance(v, list) or not v:
+            r.fail("start.q_list", "a non-empty list of joint configurations", v)
+        q_list = tuple(r.vector(x, f"start.q_list[{i}]", 6, angle=True) for i, x in enumerate(v))
+        start_pose, start_q = None, None
+    else:
+        start_pose, start_q = _read_pose(r, start_d, "start.", allow_q=True)
     ik = start_d.get("ik")
     if start_q is not None and ik is not None:
         r.fail("start.ik", "no ik with a joint-angle start (ik expands a pose start)")
@@ -330,7 +345,7 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
             )
         if isinstance(ik, bool) or not (ik in IK_CHOICES or (isinstance(ik, int) and ik >= 0)):
             r.fail("start.ik", '"all" or a solution index >= 0', ik)
-    start = Start(q=start_q, pose=start_pose, ik=ik)
+    start = Start(q=start_q, q_list=q_list, pose=start_pose, ik=ik)
 
     goal_d = r.table(data, "goal", "")
     r.check_keys(goal_d, {"q", "position", "euler_zyx", "quat"}, "goal.", "[goal]")

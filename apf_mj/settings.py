@@ -10,9 +10,10 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-__all__ = ["PlannerSettings", "SimulationSettings", "FIELD_VARIANTS"]
+__all__ = ["FIELD_VARIANTS", "REPULSION_PROFILES", "PlannerSettings", "SimulationSettings"]
 
 FIELD_VARIANTS = ("radial", "literal")
+REPULSION_PROFILES = ("continuous", "paper")
 
 
 @dataclass(frozen=True)
@@ -21,18 +22,26 @@ class PlannerSettings:
 
     k_att_position: float = 1.0  # k_att,p of Eq. (8) [1/m of force per m]
     k_att_orientation: float = 0.5  # k_att,o of Eq. (9)
-    k_rep: float = 0.02  # k_rep of Eqs. (12), (20)-(24)
+    k_rep: float = 0.002  # k_rep of Eqs. (12), (20)-(24)
     influence_distance: float = 0.1  # [m] rho_0: a link point nearer than this is critical
     step_size: float = 0.01  # [rad] C of Eq. (16): the largest joint step
-    slow_down_distance: float = 0.05  # [m] the step shrinks linearly below this goal error
-    points_per_capsule: int = 8  # samples along each capsule axis for the critical points
+    slow_down_distance: float = 0.05  # [m] the step shrinks linearly below this position error
+    slow_down_angle: float = 0.2  # [rad] ... and below this orientation error
+    # Near the goal the repulsion is faded by min(1, max(e_p / d_f, e_o / a_f))^2 (0 disables):
+    repulsion_fade_distance: float = 0.15  # [m] d_f
+    repulsion_fade_angle: float = 0.3  # [rad] a_f
+    sample_spacing: float = 0.025  # [m] between samples along each capsule axis (>= 2 each)
+    # "continuous": the fields' forces times (1 - |dX| / influence_distance), so they vanish at
+    # the influence boundary; "paper": k_rep/|dX| as printed, which jumps there.
+    repulsion_profile: str = "continuous"
     gantry_field: str = "radial"  # "radial" (symmetric) or "literal" (Eqs. (20), (24) as printed)
     position_tolerance: float = 0.005  # [m]
     orientation_tolerance: float = 0.02  # [rad]
     max_steps: int = 4000
     escape: bool = True  # add the perpendicular escape force (Section 3)
     minimum_horizon: int = 40  # [steps] window of the joint-spread test for a local minimum
-    minimum_threshold: float = 1e-3  # [rad] std of the joints over the horizon below this
+    minimum_threshold: float = 0.1  # trapped when |std q| over the horizon is below this
+    # fraction of a straight motion's at the same mean step (see apf_mj/planner.py)
     escape_steps: int = 60  # [steps] how long the escape force acts once triggered
     escape_gain: float = 1.0  # escape force magnitude relative to |F_att|
     max_escapes: int = 10
@@ -51,6 +60,11 @@ class PlannerSettings:
             elif f.type in ("bool", bool):
                 if not isinstance(value, bool):
                     raise ValueError(f"{f.name}: expected true or false, got {value!r}")
+        if self.repulsion_profile not in REPULSION_PROFILES:
+            raise ValueError(
+                f"repulsion_profile: expected one of {list(REPULSION_PROFILES)}, "
+                f"got {self.repulsion_profile!r}"
+            )
         if self.gantry_field not in FIELD_VARIANTS:
             raise ValueError(
                 f"gantry_field: expected one of {list(FIELD_VARIANTS)}, got {self.gantry_field!r}"
@@ -64,8 +78,8 @@ class PlannerSettings:
         ):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name}: expected a number > 0, got {getattr(self, name)!r}")
-        if self.points_per_capsule < 2:
-            raise ValueError("points_per_capsule: expected a whole number >= 2")
+        if self.minimum_horizon < 3:
+            raise ValueError("minimum_horizon: expected a whole number >= 3")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -76,7 +90,7 @@ class SimulationSettings:
     """How an episode is simulated."""
 
     timestep: float = 0.002  # [s] MuJoCo physics timestep
-    control_period: float = 0.002  # [s] one planner step per control tick
+    control_period: float = 0.008  # [s] one planner step per control tick (125 Hz, as a UR CB3)
     settle_time: float = 0.5  # [s] of physics after the planner stops, for the servos to settle
 
     def __post_init__(self):

@@ -63,6 +63,17 @@ class Obstacle(abc.ABC):
         """
 
     @abc.abstractmethod
+    def normals(self, points: np.ndarray) -> np.ndarray:
+        """Unit gradient of :meth:`distance` at each point: the direction away from the obstacle.
+
+        Args:
+            points: shape (n, 3) [m], world frame.
+
+        Returns:
+            shape (n, 3), unit vectors (where the gradient is not unique, any one of its values).
+        """
+
+    @abc.abstractmethod
     def capsule_distance(self, p0, p1, radius: float) -> float:
         """Signed distance [m] from a capsule to the obstacle surface (negative when they overlap).
 

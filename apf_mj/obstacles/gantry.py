@@ -234,6 +234,33 @@ class Gantry(Obstacle):
         out = local @ self.rotation.T + self._c
         return out[0] if single else out
 
+    def normals(self, points: np.ndarray) -> np.ndarray:
+        """Unit gradient of :meth:`distance`, shape (n, 3): the direction away from the gantry.
+
+        The gradient of the 2-D rectangle distance in the meridian half-plane, mapped back along
+        the point's radial direction (local +x on the axis). Outside the rectangle it points from
+        the nearest boundary point to the point; inside the material, toward the nearest face.
+        """
+        q = (np.asarray(points, dtype=float).reshape(-1, 3) - self._c) @ self.rotation
+        r = np.sqrt(q[:, 0] ** 2 + q[:, 1] ** 2)
+        z = q[:, 2]
+        sr = np.where(r >= self._rc, 1.0, -1.0)
+        sz = np.where(z >= 0.0, 1.0, -1.0)
+        qr = np.abs(r - self._rc) - self._hr
+        qz = np.abs(z) - self._hz
+        gr = np.maximum(qr, 0.0)
+        gz = np.maximum(qz, 0.0)
+        inside = (qr <= 0.0) & (qz <= 0.0)
+        gr = np.where(inside, (qr >= qz).astype(float), gr)
+        gz = np.where(inside, (qr < qz).astype(float), gz)
+        n = np.sqrt(gr * gr + gz * gz)
+        gr, gz = sr * gr / n, sz * gz / n
+        safe_r = np.where(r > 0.0, r, 1.0)
+        ux = np.where(r > 0.0, q[:, 0] / safe_r, 1.0)
+        uy = np.where(r > 0.0, q[:, 1] / safe_r, 0.0)
+        local = np.column_stack([gr * ux, gr * uy, gz])
+        return local @ self.rotation.T
+
     def capsule_distance(self, p0, p1, radius: float) -> float:
         """Signed distance [m] from the capsule (segment p0-p1, radius) to the gantry surface.
 

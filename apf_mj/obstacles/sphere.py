@@ -69,6 +69,14 @@ class Sphere(Obstacle):
         out = c + self.radius * u
         return out[0] if single else out
 
+    def normals(self, points: np.ndarray) -> np.ndarray:
+        """Unit vectors from the centre toward each point, shape (n, 3) (+x at the centre)."""
+        v = np.asarray(points, dtype=float).reshape(-1, 3) - self.center
+        n = np.sqrt((v * v).sum(axis=1))
+        out = v / np.where(n > 0.0, n, 1.0)[:, None]
+        out[n == 0.0] = (1.0, 0.0, 0.0)
+        return out
+
     def capsule_distance(self, p0, p1, radius: float) -> float:
         """Exact signed distance [m] from the capsule (p0-p1, radius) to the sphere surface.
 

@@ -1,0 +1,364 @@
+"""One planning episode in MuJoCo: the planner drives the position servos, contacts are sensed.
+
+An episode composes the scenario's scene (or reuses one), puts the arm at a start configuration
+and, at every control tick (``simulation.control_period``), takes one planner step and writes the
+new joint target to the position actuators, then steps the physics. The planner integrates its
+own joint target (Eqs. 16-17, as the paper plans in configuration space); the simulated arm
+tracks it and MuJoCo's contact sensors judge whether the motion touched an obstacle.
+
+``mode="kinematic"`` skips the physics: the arm is put at each planned configuration and MuJoCo
+only runs collision detection (``mj_forward``) there. Both modes record the same metrics.
+
+Faults are outcomes, never exceptions: see :data:`OUTCOMES`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import mujoco
+import numpy as np
+
+from .clearance import ClearanceMonitor, min_clearance
+from .kinematics import Kinematics
+from .planner import APFPlanner
+from .rotations import quat_angle
+from .scenario import Scenario
+from .scene import Scene, build_scene
+
+__all__ = ["OUTCOMES", "EpisodeResult", "Trajectory", "run_episode", "MODES"]
+
+OUTCOMES = (
+    "reached",
+    "local_minimum",
+    "step_budget",
+    "collision",
+    "diverged",
+    "start_in_collision",
+    "goal_in_collision",
+    "unreachable",
+)
+MODES = ("physics", "kinematic")
+
+
+@dataclass
+class Trajectory:
+    """An episode's time series, one row per control tick (and per settle tick)."""
+
+    time: list = field(default_factory=list)  # [s]
+    q: list = field(default_factory=list)  # measured joints [rad], (6,) each
+    target: list = field(default_factory=list)  # planner targets [rad], (6,) each
+    flange: list = field(default_factory=list)  # measured flange position [m], (3,) each
+    clearance: list = field(default_factory=list)  # sampled min clearance [m]
+    contacts: list = field(default_factory=list)  # robot-obstacle contacts at the tick
+    events: list = field(default_factory=list)  # (time, "local_minimum" | "escape" | ...)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The series as arrays: time (n,), q (n, 6), target (n, 6), flange (n, 3), ..."""
+        return {
+            k: np.asarray(getattr(self, k))
+            for k in ("time", "q", "target", "flange", "clearance", "contacts")
+        }
+
+    def write_csv(self, path, episode: int = 0, *, append: bool = False) -> None:
+        """Write (or append) the series as CSV with a header: one row per tick."""
+        import csv
+
+        cols = (
+            ["episode", "time"]
+            + [f"q{i}" for i in range(1, 7)]
+            + [f"target{i}" for i in range(1, 7)]
+            + ["flange_x", "flange_y", "flange_z", "clearance", "contacts"]
+        )
+        mode = "a" if append else "w"
+        with open(path, mode, newline="") as fh:
+            w = csv.writer(fh)
+            if not append or fh.tell() == 0:
+                w.writerow(cols)
+            for t, q, tg, fl, c, n in zip(
+                self.time, self.q, self.target, self.flange, self.clearance, self.contacts
+            ):
+                w.writerow(
+                    [
+                        episode,
+                        f"{t:.4f}",
+                        *(f"{x:.6f}" for x in q),
+                        *(f"{x:.6f}" for x in tg),
+                        *(f"{x:.6f}" for x in fl),
+                        f"{c:.6f}",
+                        int(n),
+                    ]
+                )
+
+
+@dataclass
+class EpisodeResult:
+    """What an episode did. Every field is in ``apf-mj run --json`` (README, "Episode fields")."""
+
+    scenario: str
+    start_index: int
+    mode: str
+    outcome: str
+    reason: str
+    steps: int  # planner steps taken
+    sim_time: float  # [s] simulated (physics mode) or steps * control_period
+    final_position_error: float  # [m] of the measured flange at the end
+    final_orientation_error: float  # [rad]
+    contacts: int  # robot-obstacle contacts MuJoCo reported, summed over physics steps
+    contact_steps: int  # physics steps with at least one such contact
+    first_contact_time: float | None  # [s]
+    floor_contacts: int
+    min_clearance: float  # [m] exact, over the episode's measured configurations
+    min_clearance_link: str
+    max_tracking_error: float  # [rad] largest |target - measured| over the episode
+    local_minima: int
+    escapes: int
+    path_length: float  # [m] of the measured flange
+    planner_step_us: dict  # {"p50", "p98", "mean", "max"} [us]
+    wall_time: float  # [s]
+    start_q: list
+    final_q: list
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        for k, v in d.items():  # JSON has no inf/nan
+            if isinstance(v, float) and not math.isfinite(v):
+                d[k] = None
+        return d
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "reached"
+
+
+def _timing(samples_ns: list) -> dict:
+    if not samples_ns:
+        return {"p50": None, "p98": None, "mean": None, "max": None}
+    a = np.asarray(samples_ns, dtype=float) / 1000.0
+    return {
+        "p50": float(np.percentile(a, 50)),
+        "p98": float(np.percentile(a, 98)),
+        "mean": float(a.mean()),
+        "max": float(a.max()),
+    }
+
+
+def _warnings(data: mujoco.MjData) -> int:
+    return int(sum(int(w.number) for w in data.warning))
+
+
+def run_episode(
+    scenario: Scenario,
+    q0=None,
+    *,
+    start_index: int = 0,
+    mode: str = "physics",
+    scene: Scene | None = None,
+    record: bool = False,
+) -> tuple[EpisodeResult, Trajectory | None]:
+    """Run one episode of ``scenario``.
+
+    Args:
+        scenario: the scenario.
+        q0: start configuration [rad], shape (6,); default: the scenario's start ``start_index``.
+        start_index: which of the scenario's start configurations (also reported).
+        mode: "physics" (MuJoCo dynamics) or "kinematic" (planner only, contacts checked).
+        scene: a compiled scene of this scenario to reuse (sweep workers compile once).
+        record: also return the :class:`Trajectory`.
+
+    Returns:
+        (result, trajectory or None).
+    """
+    if mode not in MODES:
+        raise ValueError(f"mode: expected one of {list(MODES)}, got {mode!r}")
+    t_wall = time.perf_counter()
+    scene = scene or build_scene(scenario)
+    model = scene.model
+    sim = scenario.simulation
+    ps = scenario.planner
+    if q0 is None:
+        q0 = scenario.start_configurations()[start_index]
+    q0 = np.asarray(q0, dtype=float)
+    data = mujoco.MjData(model)
+    kin = Kinematics(model)  # measured state
+    adr = kin.joint_qpos_adr
+    monitor = ClearanceMonitor(kin, scenario.obstacles)
+    traj = Trajectory() if record else None
+    st = {
+        "contacts": 0,
+        "contact_steps": 0,
+        "first": None,
+        "floor": 0,
+        "track": 0.0,
+        "path": 0.0,
+        "last_flange": None,
+    }
+
+    def result(outcome, reason, steps, planner=None, timings=()):
+        kin.update(data.qpos[adr])
+        pos, quat = kin.flange_pos(), kin.flange_quat()
+        pe = float(np.linalg.norm(np.asarray(scenario.goal.position) - pos))
+        oe = quat_angle(scenario.goal.quat, quat)
+        return EpisodeResult(
+            scenario=scenario.name,
+            start_index=start_index,
+            mode=mode,
+            outcome=outcome,
+            reason=reason,
+            steps=steps,
+            sim_time=float(data.time),
+            final_position_error=pe,
+            final_orientation_error=oe,
+            contacts=st["contacts"],
+            contact_steps=st["contact_steps"],
+            first_contact_time=st["first"],
+            floor_contacts=st["floor"],
+            min_clearance=float(monitor.minimum),
+            min_clearance_link=monitor.capsule,
+            max_tracking_error=st["track"],
+            local_minima=planner.local_minima if planner else 0,
+            escapes=planner.escapes if planner else 0,
+            path_length=st["path"],
+            planner_step_us=_timing(list(timings)),
+            wall_time=time.perf_counter() - t_wall,
+            start_q=q0.tolist(),
+            final_q=data.qpos[adr].tolist(),
+        ), traj
+
+    def sense(target) -> bool:
+        """Read contacts and the measured state after a forward/step; True when diverged."""
+        n = scene.obstacle_contacts(data)
+        if n:
+            st["contacts"] += n
+            st["contact_steps"] += 1
+            if st["first"] is None:
+                st["first"] = float(data.time)
+        st["floor"] += scene.floor_contacts(data)
+        return not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)))
+
+    def observe(target):
+        q = data.qpos[adr]
+        kin.update(q)
+        clear = monitor.update()
+        st["track"] = max(st["track"], float(np.abs(target - q).max()))
+        flange = kin.flange_pos()
+        if st["last_flange"] is not None:
+            st["path"] += float(np.linalg.norm(flange - st["last_flange"]))
+        st["last_flange"] = flange
+        if traj is not None:
+            traj.time.append(float(data.time))
+            traj.q.append(q.copy())
+            traj.target.append(np.array(target))
+            traj.flange.append(flange)
+            traj.clearance.append(clear)
+            traj.contacts.append(scene.obstacle_contacts(data))
+
+    # ---- the start and the goal --------------------------------------------------------
+    data.qpos[adr] = q0
+    data.ctrl[:] = q0
+    mujoco.mj_forward(model, data)
+    sense(q0)
+    observe(q0)
+    if st["contacts"] or monitor.minimum < 0:
+        return result(
+            "start_in_collision",
+            f"the start touches an obstacle (clearance {monitor.minimum:.4f} m, "
+            f"{st['contacts']} contacts)",
+            0,
+        )
+    goal_fault = _goal_fault(scenario, kin)
+    if goal_fault is not None:
+        return result(*goal_fault, 0)
+
+    planner = APFPlanner(model, scenario.obstacles, scenario.goal, ps)
+    planner.reset(q0)
+    timings: list[int] = []
+    substeps = sim.substeps
+    warn0 = _warnings(data)
+    outcome, reason = "step_budget", f"no goal within {ps.max_steps} planner steps"
+    steps = 0
+    for steps in range(1, ps.max_steps + 1):
+        t0 = time.perf_counter_ns()
+        info = planner.step()
+        timings.append(time.perf_counter_ns() - t0)
+        if traj is not None:
+            if info.local_minimum:
+                traj.events.append((float(data.time), "local_minimum"))
+            if info.escaping and planner._escape_left == ps.escape_steps - 1:
+                traj.events.append((float(data.time), "escape"))
+        if info.reached:
+            outcome, reason = "reached", "goal within tolerance"
+            steps -= 1  # the last step only confirmed the goal
+            break
+        if info.trapped:
+            outcome = "local_minimum"
+            reason = (
+                "local minimum, escape off"
+                if not ps.escape
+                else f"local minimum after {planner.escapes} escapes"
+            )
+            break
+        target = info.q
+        diverged = False
+        if mode == "physics":
+            data.ctrl[:] = target
+            for _ in range(substeps):
+                mujoco.mj_step(model, data)
+                if sense(target):
+                    diverged = True
+                    break
+        else:
+            data.qpos[adr] = target
+            data.time += sim.control_period
+            mujoco.mj_forward(model, data)
+            diverged = sense(target)
+        if diverged or _warnings(data) > warn0:
+            outcome, reason = "diverged", "simulation diverged (NaN state or MuJoCo warning)"
+            break
+        observe(target)
+        if st["contacts"]:
+            outcome = "collision"
+            reason = f"robot-obstacle contact at t = {st['first']:.3f} s"
+            break
+    else:
+        steps = ps.max_steps
+
+    if outcome == "reached" and mode == "physics" and sim.settle_time > 0:
+        target = planner.q
+        for _ in range(int(round(sim.settle_time / sim.control_period))):
+            for _ in range(substeps):
+                mujoco.mj_step(model, data)
+                sense(target)
+            observe(target)
+        if st["contacts"]:
+            outcome = "collision"
+            reason = f"robot-obstacle contact while settling at t = {st['first']:.3f} s"
+    return result(outcome, reason, steps, planner, timings)
+
+
+def _goal_fault(scenario: Scenario, kin: Kinematics):
+    """("unreachable" | "goal_in_collision", reason), or None when the goal is usable."""
+    obstacles = scenario.obstacles
+    if scenario.goal_q is not None:
+        candidates = np.array([scenario.goal_q])
+    else:
+        from .ik import ik_all
+
+        candidates = ik_all(scenario.goal.matrix())
+        if len(candidates) == 0:
+            return "unreachable", "the goal pose has no inverse-kinematics solution"
+    if not obstacles:
+        return None
+    clearances = []
+    for q in candidates:
+        kin.update(q)
+        clearances.append(min_clearance(kin, obstacles)[0])
+    if max(clearances) < 0:
+        return (
+            "goal_in_collision",
+            f"every arm configuration at the goal touches an obstacle "
+            f"(best clearance {max(clearances):.4f} m)",
+        )
+    return None

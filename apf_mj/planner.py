@@ -1,0 +1,342 @@
+"""The paper's APF planner (Section 2.2 and the local-minimum escape of Section 3).
+
+One :meth:`APFPlanner.step` does, at the planner's joint configuration q_n:
+
+1. kinematics (``mj_kinematics`` only) and the attraction of Eqs. (8)-(11) at the flange;
+2. critical points: every link capsule's axis is sampled every ``sample_spacing`` (at least its
+   two end points); per
+   link and obstacle the sampled point with the smallest *surface* clearance (obstacle distance
+   minus capsule radius) is a critical point when that clearance is below ``influence_distance``;
+3. repulsion at each critical point from the obstacle's field (:mod:`apf_mj.fields`), mapped to
+   joint torques through the critical points' Jacobians (Eq. 13, Eq. 7 for the Jacobians);
+4. the weighted sum of Eq. (14), T = alpha_att T_att + alpha_rep * T_rep (element-wise), with
+   alpha_att = 1 and alpha_rep from Eq. (15) as explained below;
+5. the step of Eqs. (16)-(17), dq = C s T / |T|, with s in (0, 1] shrinking with the remaining
+   goal error, and q_{n+1} = q_n + dq clamped to the joint ranges.
+
+Choices where the paper is silent or does not work as printed (also in the README):
+
+* Eq. (12)'s magnitude k_rep / |dX| jumps from k_rep / rho_0 to 0 where a point leaves the
+  influence distance rho_0; points flickering across it make the path chatter (18 % of the
+  Table 3 steps reversed direction). With ``repulsion_profile = "continuous"`` (default) every
+  field's force is multiplied by (1 - |dX| / rho_0), so it vanishes at rho_0 and keeps the
+  paper's 1/|dX| growth near the obstacle; ``"paper"`` keeps it as printed.
+* Eq. (15) weights alpha_rep = sum_i J_cr,i^T [1/dx_i, 1/dy_i, 1/dz_i]^T. Taken literally a
+  component of the distance vector near zero gives an unbounded weight and a negative component
+  flips the sign of a joint's repulsive torque. We keep its intent (a joint's weight grows as the
+  critical points it moves near the obstacle): alpha_rep = sum_i |J_cr,i|^T [1, 1, 1]^T / |dX_i|,
+  with |J| taken entry-wise; it multiplies T_rep element-wise (Eq. 14).
+* Eq. (16) moves by C whatever the remaining error, so the arm chatters around the goal. The
+  step is scaled by s = min(1, max(e_p / slow_down_distance, e_o / slow_down_angle)).
+* At the goal the attraction vanishes but a link within the influence distance is still pushed
+  (the paper's Figure 6), which holds the flange off the goal: APF's "goal non-reachable with
+  obstacles nearby" problem. As in Ge and Cui's (2000) goal-distance-weighted repulsion, the
+  repulsive torque is multiplied by min(1, max(e_p / d_f, e_o / a_f))^2
+  (``repulsion_fade_distance`` d_f, ``repulsion_fade_angle`` a_f), so the linear attraction wins
+  near the goal. The simulation's contact sensing still judges that motion.
+* Local minimum (Section 3: "standard deviation of the joint angles over a horizon below a
+  threshold"): over the last ``minimum_horizon`` steps, |std(q)| is compared with what a straight
+  motion at the same mean step length would give (step * H / sqrt(12)); below the fraction
+  ``minimum_threshold`` of it the planner is trapped. Scaling by the step makes the test work
+  while the step shrinks near the goal.
+* Escape (Section 3): a virtual force perpendicular to F_att, of magnitude
+  ``escape_gain`` |F_att|, applied at the flange for ``escape_steps`` steps; its torque is added to
+  Eq. (14). Its direction is the part of the summed repulsive force perpendicular to F_att (away
+  from the obstacle), or a horizontal perpendicular when there is none; successive escapes cycle
+  through +-that direction and +-F_att x it.
+* Joint limits (the paper leaves them to future work): q is clamped to the model's ranges.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .attraction import attraction
+from .clearance import CapsuleSamples
+from .fields import make_field
+from .kinematics import Kinematics
+from .rotations import quat_angle
+from .scenario import Pose
+from .settings import PlannerSettings
+
+__all__ = ["APFPlanner", "StepInfo"]
+
+
+@dataclass
+class StepInfo:
+    """What one planner step saw and did."""
+
+    q: np.ndarray  # q_{n+1} [rad], shape (6,)
+    position_error: float  # [m], at q_n
+    orientation_error: float  # [rad], at q_n
+    reached: bool  # q_n is within both tolerances (q_{n+1} = q_n then)
+    n_critical: int
+    min_clearance: float  # smallest sampled surface clearance at q_n [m] (inf: no obstacle)
+    local_minimum: bool  # a local minimum was detected at this step
+    escaping: bool  # the escape force acted at this step
+    trapped: bool  # a local minimum that can no longer be escaped: the planner gives up
+
+
+class APFPlanner:
+    """The APF planner on a compiled scene.
+
+    Args:
+        model: compiled model containing the UR5 (and whatever else).
+        obstacles: the scenario's obstacles.
+        goal: the flange goal pose.
+        settings: planner settings.
+    """
+
+    def __init__(self, model: mujoco.MjModel, obstacles, goal: Pose, settings: PlannerSettings):
+        self.settings = settings
+        self.kin = Kinematics(model)
+        self.fields = [make_field(o, settings.gantry_field) for o in obstacles]
+        self.goal_pos = np.asarray(goal.position, dtype=float)
+        self.goal_quat = np.asarray(goal.quat, dtype=float)
+        jnt = [
+            model.joint(n).id
+            for n in ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
+        ]
+        self.q_min = model.jnt_range[jnt, 0].copy()
+        self.q_max = model.jnt_range[jnt, 1].copy()
+
+        self.samples = CapsuleSamples(self.kin, settings.sample_spacing)
+        self._links = np.arange(1, 7)
+        self.reset(np.zeros(6))
+
+    # -------------------------------------------------------------------------------------
+    def reset(self, q0) -> None:
+        """Start planning from q0 [rad], shape (6,)."""
+        self.q = np.clip(np.asarray(q0, dtype=float), self.q_min, self.q_max)
+        self._window = _Window(self.settings.minimum_horizon)
+        self._escape_left = 0
+        self._escape_dir = np.zeros(3)
+        self.local_minima = 0
+        self.escapes = 0
+        self.steps = 0
+
+    def goal_errors(self, q=None) -> tuple[float, float]:
+        """(position error [m], orientation error [rad]) at q (default: the planner's q)."""
+        self.kin.update(self.q if q is None else q)
+        return (
+            float(np.linalg.norm(self.goal_pos - self.kin.flange_pos())),
+            quat_angle(self.goal_quat, self.kin.flange_quat()),
+        )
+
+    # -------------------------------------------------------------------------------------
+    def critical_points(self):
+        """Critical points at the current kinematics: (points (k,3), links (k,), clearance (k,),
+        radius (k,), field index (k,)); also the smallest sampled clearance."""
+        s = self.settings
+        smp = self.samples
+        pts = smp.points()
+        out_p, out_l, out_c, out_r, out_f = [], [], [], [], []
+        min_clear = np.inf
+        for fi, field in enumerate(self.fields):
+            clear = field.distance(pts) - smp.radius
+            min_clear = min(min_clear, float(clear.min()))
+            per_link = np.append(clear, np.inf)[smp.link_index]  # (6, width)
+            j = np.argmin(per_link, axis=1)
+            best = per_link[self._links - 1, j]
+            crit = best < s.influence_distance
+            if not np.any(crit):
+                continue
+            idx = smp.link_index[crit, j[crit]]
+            out_p.append(pts[idx])
+            out_l.append(self._links[crit])
+            out_c.append(best[crit])
+            out_r.append(smp.radius[idx])
+            out_f.append(np.full(int(crit.sum()), fi))
+        if not out_p:
+            e = np.empty(0)
+            return np.empty((0, 3)), np.empty(0, dtype=int), e, e, np.empty(0, dtype=int), min_clear
+        return (
+            np.concatenate(out_p),
+            np.concatenate(out_l),
+            np.concatenate(out_c),
+            np.concatenate(out_r),
+            np.concatenate(out_f),
+            min_clear,
+        )
+
+    def step(self) -> StepInfo:
+        """One planner step from the current q; advances it and returns what happened."""
+        s = self.settings
+        kin = self.kin
+        kin.update(self.q)
+        pos, quat = kin.flange_pos(), kin.flange_quat()
+        jac_flange = kin.flange_jacobian()
+        att = attraction(
+            self.goal_pos,
+            self.goal_quat,
+            pos,
+            quat,
+            jac_flange,
+            s.k_att_position,
+            s.k_att_orientation,
+        )
+        ang_err = quat_angle(self.goal_quat, quat)
+        points, links, clear, radius, fidx, min_clear = self.critical_points()
+        reached = att.position_error <= s.position_tolerance and ang_err <= s.orientation_tolerance
+        if reached:
+            return StepInfo(
+                self.q.copy(),
+                att.position_error,
+                ang_err,
+                True,
+                len(links),
+                min_clear,
+                False,
+                False,
+                False,
+            )
+
+        # Eq. (13) and the weights of Eq. (15) (see the module docstring).
+        t_rep = np.zeros(6)
+        alpha_rep = np.zeros(6)
+        f_rep_sum = np.zeros(3)
+        if len(links):
+            forces = np.empty((len(links), 3))
+            for fi, field in enumerate(self.fields):
+                m = fidx == fi
+                if np.any(m):
+                    forces[m] = field.force(points[m], clear[m], radius[m], s.k_rep)
+            if s.repulsion_profile == "continuous":
+                forces *= (1.0 - np.clip(clear, 0.0, None) / s.influence_distance)[:, None]
+            jac = kin.linear_jacobians(points, links)  # (k, 3, 6)
+            t_rep = np.einsum("kij,ki->j", jac, forces)
+            alpha_rep = (np.abs(jac).sum(axis=1) / np.maximum(clear, 1e-3)[:, None]).sum(axis=0)
+            f_rep_sum = forces.sum(axis=0)
+
+        scale = min(
+            1.0, max(att.position_error / s.slow_down_distance, ang_err / s.slow_down_angle)
+        )
+        fade = 1.0
+        if s.repulsion_fade_distance > 0 and s.repulsion_fade_angle > 0:
+            fade = (
+                min(
+                    1.0,
+                    max(
+                        att.position_error / s.repulsion_fade_distance,
+                        ang_err / s.repulsion_fade_angle,
+                    ),
+                )
+                ** 2
+            )
+        torque = att.torque + fade * alpha_rep * t_rep  # Eq. (14), alpha_att = 1
+
+        # Local minimum test over the horizon, then the escape force (Section 3).
+        local_min = False
+        trapped = False
+        if self._escape_left == 0 and self._trapped():
+            local_min = True
+            self.local_minima += 1
+            if s.escape and self.escapes < s.max_escapes:
+                self._start_escape(att.force, f_rep_sum)
+            else:
+                trapped = True
+        escaping = self._escape_left > 0
+        if escaping:
+            f_esc = s.escape_gain * np.linalg.norm(att.force) * self._escape_dir
+            torque = torque + jac_flange[:3].T @ f_esc
+            self._escape_left -= 1
+            if self._escape_left == 0:
+                self._window.clear()
+
+        norm = float(np.linalg.norm(torque))
+        if norm > 1e-12 and not trapped:
+            dq = s.step_size * scale * torque / norm  # Eq. (16), scaled near the goal
+            self.q = np.clip(self.q + dq, self.q_min, self.q_max)  # Eq. (17)
+        self._window.push(self.q)
+        self.steps += 1
+        return StepInfo(
+            self.q.copy(),
+            att.position_error,
+            ang_err,
+            False,
+            len(links),
+            min_clear,
+            local_min,
+            escaping,
+            trapped,
+        )
+
+    # -------------------------------------------------------------------------------------
+    def _trapped(self) -> bool:
+        w = self._window
+        if not w.full:
+            return False
+        mean_step = w.mean_step()
+        if mean_step < 1e-12:
+            return True  # not moving at all
+        straight = mean_step * w.size / np.sqrt(12.0)
+        return w.spread() < self.settings.minimum_threshold * straight
+
+    def _start_escape(self, f_att: np.ndarray, f_rep: np.ndarray) -> None:
+        u = f_att / max(np.linalg.norm(f_att), 1e-12)
+        e1 = f_rep - (f_rep @ u) * u
+        if np.linalg.norm(e1) < 1e-9:
+            ref = np.array([0.0, 0.0, 1.0]) if abs(u[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+            e1 = np.cross(u, ref)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(u, e1)
+        k = self.escapes % 4
+        self._escape_dir = (e1, -e1, e2, -e2)[k]
+        self._escape_left = self.settings.escape_steps
+        self.escapes += 1
+        self._window.clear()
+
+
+class _Window:
+    """The last ``size`` configurations, with running sums: O(1) spread and mean step per step."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self._q = np.zeros((size, 6))
+        self._steps = np.zeros(size)
+        self.clear()
+
+    def clear(self) -> None:
+        self._n = 0
+        self._i = 0
+        self._sum = np.zeros(6)
+        self._sumsq = np.zeros(6)
+        self._step_sum = 0.0
+        self._last = None
+
+    @property
+    def full(self) -> bool:
+        return self._n >= self.size
+
+    def push(self, q: np.ndarray) -> None:
+        i = self._i
+        step = 0.0 if self._last is None else float(np.sqrt(((q - self._last) ** 2).sum()))
+        if self.full:
+            old = self._q[i]
+            self._sum -= old
+            self._sumsq -= old * old
+            self._step_sum -= self._steps[i]
+        self._q[i] = q
+        self._steps[i] = step
+        self._sum += q
+        self._sumsq += q * q
+        self._step_sum += step
+        self._last = self._q[i]
+        self._i = (i + 1) % self.size
+        self._n += 1
+
+    def spread(self) -> float:
+        """|std(q)| over the window [rad]."""
+        n = min(self._n, self.size)
+        mean = self._sum / n
+        var = np.maximum(self._sumsq / n - mean * mean, 0.0)
+        return float(np.sqrt(var.sum()))
+
+    def mean_step(self) -> float:
+        """Mean joint-space step length over the window [rad] (the oldest step excluded)."""
+        n = min(self._n, self.size)
+        oldest = self._steps[self._i] if self.full else self._steps[0]
+        return (self._step_sum - oldest) / max(n - 1, 1)
