@@ -83,12 +83,94 @@ def _cmd_check(args) -> int:
     return 0
 
 
+def _parse_overrides(items) -> dict:
+    """``KEY=VALUE`` strings -> {KEY: value}; VALUE is read as a TOML value, else as a string."""
+    from .errors import ScenarioError
+    from .scenario import tomllib
+
+    out = {}
+    for item in items or ():
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise ScenarioError(None, item, "KEY=VALUE, e.g. planner.escape=false")
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key.strip()] = raw
+    return out
+
+
+def format_result(r) -> str:
+    """A short human-readable summary of an :class:`~apf_mj.episode.EpisodeResult`."""
+    t = r.planner_step_us
+    lines = [
+        f"{r.scenario} [start {r.start_index}] {r.mode}: {r.outcome} ({r.reason})",
+        f"  steps {r.steps}, simulated {r.sim_time:.2f} s, final error "
+        f"{1000 * r.final_position_error:.1f} mm / {r.final_orientation_error:.4f} rad, "
+        f"flange path {r.path_length:.3f} m",
+        f"  robot-obstacle contacts {r.contacts} (floor {r.floor_contacts}), min clearance "
+        f"{r.min_clearance:.4f} m ({r.min_clearance_link or '-'}), max tracking error "
+        f"{r.max_tracking_error:.4f} rad",
+    ]
+    if t["p50"] is not None:
+        lines.append(
+            f"  local minima {r.local_minima}, escapes {r.escapes}; planner step p50 "
+            f"{t['p50']:.0f} us, p98 {t['p98']:.0f} us; wall {r.wall_time:.2f} s"
+        )
+    return "\n".join(lines)
+
+
+def _run_scenario(path, args) -> list:
+    import json
+
+    from .episode import run_episode
+    from .scenario import load_scenario
+    from .scene import build_scene
+
+    scenario = load_scenario(path, _parse_overrides(getattr(args, "set", None)))
+    starts = scenario.start_configurations()
+    indices = range(len(starts)) if args.start is None else [args.start]
+    if args.start is not None and not 0 <= args.start < len(starts):
+        from .errors import ScenarioError
+
+        raise ScenarioError(path, "--start", f"an index below {len(starts)}", args.start)
+    scene = build_scene(scenario)
+    results = []
+    if getattr(args, "trajectory", None):
+        Path(args.trajectory).parent.mkdir(parents=True, exist_ok=True)
+    for n, i in enumerate(indices):
+        result, traj = run_episode(
+            scenario,
+            starts[i],
+            start_index=i,
+            mode="kinematic" if args.kinematic else "physics",
+            scene=scene,
+            record=bool(getattr(args, "trajectory", None)),
+        )
+        results.append(result)
+        if traj is not None:
+            traj.write_csv(args.trajectory, episode=i, append=n > 0)
+        print(json.dumps(result.to_dict()) if args.json else format_result(result), flush=True)
+    return results
+
+
+def _cmd_run(args) -> int:
+    results = _run_scenario(args.scenario, args)
+    if args.trajectory and not args.json:
+        print(f"wrote {args.trajectory}")
+    return 0 if all(r.success for r in results) else 1
+
+
 def _cmd_demo(args) -> int:
     from .scenario import SCENARIO_DIR
 
+    ok = True
     for name in PAPER_SCENARIOS:
-        print(_scene_summary(str(SCENARIO_DIR / f"{name}.toml")))
-    return 0
+        path = str(SCENARIO_DIR / f"{name}.toml")
+        print(_scene_summary(path))
+        args.start, args.json, args.kinematic, args.trajectory = None, False, False, None
+        ok &= all(r.success for r in _run_scenario(path, args))
+    return 0 if ok else 1
 
 
 def _cmd_model(args) -> int:
@@ -113,6 +195,20 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("check", help="validate scenario files")
     s.add_argument("scenarios", nargs="+")
     s.set_defaults(func=_cmd_check)
+
+    s = sub.add_parser("run", help="plan and simulate a scenario's episodes")
+    s.add_argument("scenario", help="scenario file (or the name of one in scenarios/)")
+    s.add_argument("--json", action="store_true", help="one JSON object per episode (a line each)")
+    s.add_argument("--trajectory", metavar="FILE.csv", help="write the time series as CSV")
+    s.add_argument("--kinematic", action="store_true", help="planner only, no physics")
+    s.add_argument("--start", type=int, help="run only this start configuration (an index)")
+    s.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario key, e.g. --set planner.escape=false (repeatable)",
+    )
+    s.set_defaults(func=_cmd_run)
 
     s = sub.add_parser("demo", help="the main job: the paper's two scenarios")
     s.set_defaults(func=_cmd_demo)

@@ -261,7 +261,7 @@ def run_episode(
     mujoco.mj_forward(model, data)
     sense(q0)
     observe(q0)
-    if st["contacts"] or monitor.minimum < 0:
+    if st["contacts"] or st["floor"] or monitor.minimum < 0:
         return result(
             "start_in_collision",
             f"the start touches an obstacle (clearance {monitor.minimum:.4f} m, "
@@ -318,9 +318,13 @@ def run_episode(
             outcome, reason = "diverged", "simulation diverged (NaN state or MuJoCo warning)"
             break
         observe(target)
-        if st["contacts"]:
+        if st["contacts"] or st["floor"]:
             outcome = "collision"
-            reason = f"robot-obstacle contact at t = {st['first']:.3f} s"
+            reason = (
+                f"robot-obstacle contact at t = {st['first']:.3f} s"
+                if st["contacts"]
+                else f"robot-floor contact at t = {data.time:.3f} s"
+            )
             break
     else:
         steps = ps.max_steps
@@ -332,9 +336,9 @@ def run_episode(
                 mujoco.mj_step(model, data)
                 sense(target)
             observe(target)
-        if st["contacts"]:
+        if st["contacts"] or st["floor"]:
             outcome = "collision"
-            reason = f"robot-obstacle contact while settling at t = {st['first']:.3f} s"
+            reason = "contact while settling"
     return result(outcome, reason, steps, planner, timings)
 
 

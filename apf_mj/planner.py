@@ -45,6 +45,9 @@ Choices where the paper is silent or does not work as printed (also in the READM
   from the obstacle), or a horizontal perpendicular when there is none; successive escapes cycle
   through +-that direction and +-F_att x it.
 * Joint limits (the paper leaves them to future work): q is clamped to the model's ranges.
+* The floor (absent from the paper's scenes) repels links 2-6 like an obstacle
+  (``avoid_floor``), with the same gain and its own, shorter influence distance
+  (``floor_influence_distance``): the Table 3 goal holds the flange 9 cm above the floor.
 """
 
 from __future__ import annotations
@@ -58,6 +61,7 @@ from .attraction import attraction
 from .clearance import CapsuleSamples
 from .fields import make_field
 from .kinematics import Kinematics
+from .obstacles import Floor
 from .rotations import quat_angle
 from .scenario import Pose
 from .settings import PlannerSettings
@@ -94,6 +98,15 @@ class APFPlanner:
         self.settings = settings
         self.kin = Kinematics(model)
         self.fields = [make_field(o, settings.gantry_field) for o in obstacles]
+        # Which links each field acts on: all, except that the floor does not act on link 1
+        # (the shoulder turns about the vertical axis and cannot move away from the floor).
+        self._field_links = [np.ones(6, dtype=bool) for _ in self.fields]
+        self._n_obstacles = len(self.fields)
+        self._influence = [settings.influence_distance] * len(self.fields)
+        if settings.avoid_floor:
+            self.fields.append(make_field(Floor()))
+            self._field_links.append(np.arange(1, 7) > 1)
+            self._influence.append(settings.floor_influence_distance)
         self.goal_pos = np.asarray(goal.position, dtype=float)
         self.goal_quat = np.asarray(goal.quat, dtype=float)
         jnt = [
@@ -130,18 +143,18 @@ class APFPlanner:
     def critical_points(self):
         """Critical points at the current kinematics: (points (k,3), links (k,), clearance (k,),
         radius (k,), field index (k,)); also the smallest sampled clearance."""
-        s = self.settings
         smp = self.samples
         pts = smp.points()
         out_p, out_l, out_c, out_r, out_f = [], [], [], [], []
         min_clear = np.inf
         for fi, field in enumerate(self.fields):
             clear = field.distance(pts) - smp.radius
-            min_clear = min(min_clear, float(clear.min()))
+            if fi < self._n_obstacles:
+                min_clear = min(min_clear, float(clear.min()))
             per_link = np.append(clear, np.inf)[smp.link_index]  # (6, width)
             j = np.argmin(per_link, axis=1)
             best = per_link[self._links - 1, j]
-            crit = best < s.influence_distance
+            crit = (best < self._influence[fi]) & self._field_links[fi]
             if not np.any(crit):
                 continue
             idx = smp.link_index[crit, j[crit]]
@@ -205,7 +218,8 @@ class APFPlanner:
                 if np.any(m):
                     forces[m] = field.force(points[m], clear[m], radius[m], s.k_rep)
             if s.repulsion_profile == "continuous":
-                forces *= (1.0 - np.clip(clear, 0.0, None) / s.influence_distance)[:, None]
+                rho0 = np.asarray(self._influence)[fidx]
+                forces *= (1.0 - np.clip(clear, 0.0, None) / rho0)[:, None]
             jac = kin.linear_jacobians(points, links)  # (k, 3, 6)
             t_rep = np.einsum("kij,ki->j", jac, forces)
             alpha_rep = (np.abs(jac).sum(axis=1) / np.maximum(clear, 1e-3)[:, None]).sum(axis=0)

@@ -31,7 +31,16 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["Pose", "Start", "Scenario", "load_scenario", "parse_angle", "SCENARIO_DIR"]
+__all__ = [
+    "SCENARIO_DIR",
+    "Pose",
+    "Scenario",
+    "Start",
+    "apply_overrides",
+    "load_scenario",
+    "parse_angle",
+    "scenario_from_dict",
+]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 ROBOTS = ("ur5",)
@@ -298,8 +307,10 @@ def _read_settings(r: _Reader, d: dict | None, cls, key: str):
     try:
         return cls(**kwargs)
     except ValueError as exc:
-        name = str(exc).split(":", 1)[0]
-        r.fail(f"{key}.{name}", str(exc).split(":", 1)[-1].strip())
+        name, _, msg = str(exc).partition(":")
+        msg = msg.strip().removeprefix("expected ")
+        msg = msg.split(", got ")[0]
+        r.fail(f"{key}.{name}", msg, kwargs.get(name))
 
 
 def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
@@ -337,7 +348,8 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
         start_pose, start_q = _read_pose(r, start_d, "start.", allow_q=True)
     ik = start_d.get("ik")
     if start_q is not None and ik is not None:
-        r.fail("start.ik", "no ik with a joint-angle start (ik expands a pose start)")
+        # q + ik: the starts are the IK solutions of q's flange pose.
+        start_pose, start_q = Pose.from_matrix(fk_flange(start_q)), None
     if start_pose is not None:
         if ik is None:
             r.fail(
@@ -378,8 +390,28 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
     )
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file. A bare name (``paper_gantry``) looks in ``scenarios/``."""
+def apply_overrides(data: dict, overrides: dict[str, Any] | None, path=None) -> dict:
+    """A copy of ``data`` with dotted keys set (``{"planner.escape": False}``)."""
+    import copy
+
+    data = copy.deepcopy(data)
+    for key, value in (overrides or {}).items():
+        parts = key.split(".")
+        node = data
+        for i, part in enumerate(parts[:-1]):
+            nxt = node.setdefault(part, {})
+            if not isinstance(nxt, dict):
+                raise ScenarioError(path, ".".join(parts[: i + 1]), "a table to set keys in", nxt)
+            node = nxt
+        node[parts[-1]] = value
+    return data
+
+
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Read and validate a scenario file. A bare name (``paper_gantry``) looks in ``scenarios/``.
+
+    ``overrides`` sets dotted keys before validation, e.g. ``{"planner.k_rep": 0.01}``.
+    """
     p = Path(path)
     if not p.exists() and p.suffix == "" and (SCENARIO_DIR / f"{p.name}.toml").exists():
         p = SCENARIO_DIR / f"{p.name}.toml"
@@ -392,4 +424,4 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(p, "(syntax)", f"valid TOML ({exc})") from None
     except UnicodeDecodeError:
         raise ScenarioError(p, "(file)", "a UTF-8 text file") from None
-    return scenario_from_dict(data, p)
+    return scenario_from_dict(apply_overrides(data, overrides, p), p)

@@ -45,6 +45,8 @@ class PlannerSettings:
     escape_steps: int = 60  # [steps] how long the escape force acts once triggered
     escape_gain: float = 1.0  # escape force magnitude relative to |F_att|
     max_escapes: int = 10
+    avoid_floor: bool = True  # repel links 2-6 from the floor plane z = 0 too ...
+    floor_influence_distance: float = 0.03  # [m] ... within this clearance
 
     def __post_init__(self):
         for f in fields(self):

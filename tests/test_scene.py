@@ -21,7 +21,20 @@ def test_scene_holds_start_without_warning_or_contact(path):
     scene = build_scene(scenario)
     m = scene.model
     kin = Kinematics(m)
-    for q in scenario.start_configurations():
+    starts = scenario.start_configurations()
+    if scenario.start.pose is not None:
+        # IK expansions may include branches through the floor (reported as
+        # start_in_collision by an episode); the rest must hold like any start.
+        free = []
+        for q in starts:
+            d = mujoco.MjData(m)
+            d.qpos[kin.joint_qpos_adr] = q
+            mujoco.mj_forward(m, d)
+            if scene.obstacle_contacts(d) + scene.floor_contacts(d) == 0:
+                free.append(q)
+        assert free, "no IK start is free of contact"
+        starts = free
+    for q in starts:
         d = mujoco.MjData(m)
         d.qpos[kin.joint_qpos_adr] = q
         d.ctrl[:] = q

@@ -1,12 +1,14 @@
 """Repulsive fields, one module per obstacle kind; :func:`make_field` picks the variant."""
 
-from ..obstacles import Gantry, Obstacle, Sphere
+from ..obstacles import Floor, Gantry, Obstacle, Sphere
 from .base import MIN_CLEARANCE, RepulsiveField
+from .floor import FloorField
 from .gantry import LiteralGantryField, RadialGantryField, gantry_region
 from .sphere import SphereField
 
 __all__ = [
     "MIN_CLEARANCE",
+    "FloorField",
     "LiteralGantryField",
     "RadialGantryField",
     "RepulsiveField",
@@ -20,6 +22,8 @@ def make_field(obstacle: Obstacle, gantry_field: str = "radial") -> RepulsiveFie
     """The repulsive field of ``obstacle``; ``gantry_field`` is "radial" or "literal"."""
     if isinstance(obstacle, Sphere):
         return SphereField(obstacle)
+    if isinstance(obstacle, Floor):
+        return FloorField(obstacle)
     if isinstance(obstacle, Gantry):
         if gantry_field == "radial":
             return RadialGantryField(obstacle)

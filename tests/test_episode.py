@@ -1,0 +1,100 @@
+"""Episode outcomes: faults end an episode with a reason, never an exception."""
+
+import json
+
+import mujoco
+import numpy as np
+
+from apf_mj import episode as episode_mod
+from apf_mj.cli import main
+from apf_mj.episode import OUTCOMES, run_episode
+from apf_mj.scenario import load_scenario
+
+from .conftest import TABLE2_START
+
+
+def test_start_in_collision():
+    q = list(TABLE2_START)
+    q[1] += 1.0  # shoulder down into the sphere
+    sc = load_scenario("paper_sphere", {"start.q": q})
+    r, _ = run_episode(sc)
+    assert r.outcome == "start_in_collision" and r.steps == 0 and r.min_clearance < 0
+
+
+def test_goal_in_collision():
+    q = list(TABLE2_START)
+    q[1] += 1.0
+    sc = load_scenario("paper_sphere", {"goal.q": q})
+    r, _ = run_episode(sc)
+    assert r.outcome == "goal_in_collision" and "touches" in r.reason
+
+
+def test_unreachable_goal():
+    sc = load_scenario(
+        "paper_sphere", {"goal": {"position": [2.0, 0, 0.5], "euler_zyx": [0, 0, 0]}}
+    )
+    r, _ = run_episode(sc, mode="kinematic")
+    assert r.outcome == "unreachable"
+
+
+def test_collision_without_repulsion():
+    """With k_rep = 0 the arm runs into the sphere: MuJoCo's contact ends the episode."""
+    sc = load_scenario("paper_sphere", {"planner.k_rep": 0.0})
+    r, _ = run_episode(sc)
+    assert r.outcome == "collision"
+    assert r.contacts >= 1 and r.first_contact_time is not None and r.min_clearance < 0.005
+
+
+def test_step_budget():
+    sc = load_scenario("paper_sphere", {"planner.max_steps": 5})
+    r, _ = run_episode(sc)
+    assert r.outcome == "step_budget" and r.steps == 5
+
+
+def test_diverged(monkeypatch):
+    """A simulation whose state turns NaN ends as 'diverged'."""
+    real_step = mujoco.mj_step
+    calls = {"n": 0}
+
+    def bad_step(m, d):
+        real_step(m, d)
+        calls["n"] += 1
+        if calls["n"] == 20:
+            d.qvel[0] = np.nan
+
+    monkeypatch.setattr(episode_mod.mujoco, "mj_step", bad_step)
+    r, _ = run_episode(load_scenario("paper_sphere"))
+    assert r.outcome == "diverged"
+
+
+def test_every_outcome_is_documented():
+    readme = episode_mod.__file__.rsplit("/apf_mj/", 1)[0] + "/README.md"
+    text = open(readme).read()
+    for outcome in OUTCOMES:
+        assert f"`{outcome}`" in text
+
+
+def test_run_json_and_trajectory(tmp_path, capsys):
+    csv = tmp_path / "t.csv"
+    code = main(["run", "paper_sphere", "--kinematic", "--json", "--trajectory", str(csv)])
+    assert code == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    for key in (
+        "outcome",
+        "contacts",
+        "min_clearance",
+        "final_position_error",
+        "final_orientation_error",
+        "steps",
+    ):
+        assert key in out
+    assert out["outcome"] == "reached"
+    assert set(out["planner_step_us"]) >= {"p50", "p98"}
+    lines = csv.read_text().splitlines()
+    assert lines[0].startswith("episode,time,q1")
+    assert len(lines) == out["steps"] + 2  # header, the start, one row per step
+
+
+def test_run_exit_code_1_on_failure(capsys):
+    assert main(["run", "paper_sphere", "--kinematic", "--set", "planner.max_steps=3"]) == 1
+    assert "step_budget" in capsys.readouterr().out
