@@ -120,6 +120,28 @@ def format_result(r) -> str:
     return "\n".join(lines)
 
 
+def _video_settings(args):
+    from .render import VideoSettings
+
+    try:
+        return VideoSettings(
+            camera=args.camera,
+            width=args.width,
+            height=args.height,
+            fps=args.fps,
+            speed=args.speed,
+            preset=args.preset,
+        )
+    except ValueError as exc:
+        from .errors import ApfMjError
+
+        raise ApfMjError(f"video options: {exc}") from None
+
+
+def _numbered(path: Path, index: int, many: bool) -> Path:
+    return path.with_name(f"{path.stem}_start{index}{path.suffix}") if many else path
+
+
 def _run_scenario(path, args) -> list:
     import json
 
@@ -134,10 +156,15 @@ def _run_scenario(path, args) -> list:
         from .errors import ScenarioError
 
         raise ScenarioError(path, "--start", f"an index below {len(starts)}", args.start)
+    video = getattr(args, "video", None)
+    plots = getattr(args, "plots", None)
+    settings = _video_settings(args) if video else None
     scene = build_scene(scenario)
     results = []
-    if getattr(args, "trajectory", None):
-        Path(args.trajectory).parent.mkdir(parents=True, exist_ok=True)
+    trajectory = getattr(args, "trajectory", None)
+    if trajectory:
+        Path(trajectory).parent.mkdir(parents=True, exist_ok=True)
+    many = len(indices) > 1
     for n, i in enumerate(indices):
         result, traj = run_episode(
             scenario,
@@ -145,12 +172,32 @@ def _run_scenario(path, args) -> list:
             start_index=i,
             mode="kinematic" if args.kinematic else "physics",
             scene=scene,
-            record=bool(getattr(args, "trajectory", None)),
+            record=bool(trajectory or video or plots),
         )
         results.append(result)
-        if traj is not None:
-            traj.write_csv(args.trajectory, episode=i, append=n > 0)
+        if trajectory:
+            traj.write_csv(trajectory, episode=i, append=n > 0)
         print(json.dumps(result.to_dict()) if args.json else format_result(result), flush=True)
+        if video:
+            from .render import write_video
+
+            out = _numbered(Path(video), i, many)
+            stats = write_video(out, scene, traj, settings, result=result, progress=not args.json)
+            if not args.json:
+                print(
+                    f"  video {out}: {stats.frames} frames {settings.width}x{settings.height} "
+                    f"in {stats.seconds:.1f} s ({stats.fps:.1f} frames/s rendered)"
+                )
+        if plots or video:
+            from .plots import plot_episode
+
+            out_dir = Path(plots) if plots else Path(video).parent
+            stem = _numbered(
+                Path(video).with_suffix("") if video else Path(scenario.name), i, many
+            ).name
+            written = plot_episode(traj, result, scenario, out_dir, stem)
+            if not args.json:
+                print("  plots " + ", ".join(str(p) for p in written))
     return results
 
 
@@ -161,6 +208,32 @@ def _cmd_run(args) -> int:
     return 0 if all(r.success for r in results) else 1
 
 
+def _cmd_render(args) -> int:
+    from .scenario import load_scenario
+
+    if not args.video:
+        name = load_scenario(args.scenario).name
+        args.video = str(Path(args.out) / f"{name}.mp4")
+    args.json, args.trajectory, args.plots = False, None, None
+    results = _run_scenario(args.scenario, args)
+    return 0 if all(r.success for r in results) else 1
+
+
+def _cmd_view(args) -> int:
+    from .scenario import load_scenario
+    from .viewer import view_episode
+
+    scenario = load_scenario(args.scenario, _parse_overrides(args.set))
+    result = view_episode(
+        scenario,
+        args.start or 0,
+        mode="kinematic" if args.kinematic else "physics",
+        realtime=args.realtime,
+    )
+    print(format_result(result))
+    return 0 if result.success else 1
+
+
 def _cmd_demo(args) -> int:
     from .scenario import SCENARIO_DIR
 
@@ -169,8 +242,27 @@ def _cmd_demo(args) -> int:
         path = str(SCENARIO_DIR / f"{name}.toml")
         print(_scene_summary(path))
         args.start, args.json, args.kinematic, args.trajectory = None, False, False, None
+        args.video, args.plots, args.set = str(Path(args.out) / f"{name}.mp4"), None, None
         ok &= all(r.success for r in _run_scenario(path, args))
     return 0 if ok else 1
+
+
+def _add_video_options(s) -> None:
+    from .render import PRESETS
+    from .scene import CAMERAS
+
+    g = s.add_argument_group("video")
+    g.add_argument("--camera", default="three_quarter", choices=CAMERAS)
+    g.add_argument("--width", type=int, default=640)
+    g.add_argument("--height", type=int, default=480)
+    g.add_argument("--fps", type=int, default=30, help="frames per second of the file")
+    g.add_argument("--speed", type=float, default=1.0, help="playback speed (2 = twice as fast)")
+    g.add_argument(
+        "--preset",
+        default="fast",
+        choices=PRESETS,
+        help="fast: no shadows or multisampling; quality: both",
+    )
 
 
 def _cmd_model(args) -> int:
@@ -208,9 +300,32 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a scenario key, e.g. --set planner.escape=false (repeatable)",
     )
+    s.add_argument("--video", metavar="FILE.mp4", help="render the episode to an H.264 video")
+    s.add_argument("--plots", metavar="DIR", help="write joint and distance plots (PNG) here")
+    _add_video_options(s)
     s.set_defaults(func=_cmd_run)
 
-    s = sub.add_parser("demo", help="the main job: the paper's two scenarios")
+    s = sub.add_parser("render", help="run a scenario's episodes and render them as videos")
+    s.add_argument("scenario")
+    s.add_argument("--out", default="videos", help="folder for NAME.mp4 (default videos/)")
+    s.add_argument("--video", metavar="FILE.mp4", help="the file instead of OUT/NAME.mp4")
+    s.add_argument("--kinematic", action="store_true")
+    s.add_argument("--start", type=int)
+    s.add_argument("--set", action="append", metavar="KEY=VALUE")
+    _add_video_options(s)
+    s.set_defaults(func=_cmd_render)
+
+    s = sub.add_parser("view", help="run an episode live in MuJoCo's viewer (needs a display)")
+    s.add_argument("scenario")
+    s.add_argument("--start", type=int)
+    s.add_argument("--kinematic", action="store_true")
+    s.add_argument("--realtime", type=float, default=1.0, help="speed relative to real time")
+    s.add_argument("--set", action="append", metavar="KEY=VALUE")
+    s.set_defaults(func=_cmd_view)
+
+    s = sub.add_parser("demo", help="the main job: the paper's two scenarios, with videos")
+    s.add_argument("--out", default="videos", help="folder for the videos and plots")
+    _add_video_options(s)
     s.set_defaults(func=_cmd_demo)
 
     s = sub.add_parser("model", help="rewrite models/ur5.xml from the DH table")

@@ -157,6 +157,7 @@ def run_episode(
     mode: str = "physics",
     scene: Scene | None = None,
     record: bool = False,
+    on_tick=None,
 ) -> tuple[EpisodeResult, Trajectory | None]:
     """Run one episode of ``scenario``.
 
@@ -167,6 +168,8 @@ def run_episode(
         mode: "physics" (MuJoCo dynamics) or "kinematic" (planner only, contacts checked).
         scene: a compiled scene of this scenario to reuse (sweep workers compile once).
         record: also return the :class:`Trajectory`.
+        on_tick: called as ``on_tick(model, data)`` after every control tick (the live viewer
+            syncs there); returning False stops the episode (outcome ``step_budget``).
 
     Returns:
         (result, trajectory or None).
@@ -238,7 +241,7 @@ def run_episode(
         st["floor"] += scene.floor_contacts(data)
         return not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)))
 
-    def observe(target):
+    def observe(target) -> bool:
         q = data.qpos[adr]
         kin.update(q)
         clear = monitor.update()
@@ -254,6 +257,7 @@ def run_episode(
             traj.flange.append(flange)
             traj.clearance.append(clear)
             traj.contacts.append(scene.obstacle_contacts(data))
+        return on_tick is None or on_tick(model, data) is not False
 
     # ---- the start and the goal --------------------------------------------------------
     data.qpos[adr] = q0
@@ -286,7 +290,7 @@ def run_episode(
         if traj is not None:
             if info.local_minimum:
                 traj.events.append((float(data.time), "local_minimum"))
-            if info.escaping and planner._escape_left == ps.escape_steps - 1:
+            if info.escape_started:
                 traj.events.append((float(data.time), "escape"))
         if info.reached:
             outcome, reason = "reached", "goal within tolerance"
@@ -317,7 +321,9 @@ def run_episode(
         if diverged or _warnings(data) > warn0:
             outcome, reason = "diverged", "simulation diverged (NaN state or MuJoCo warning)"
             break
-        observe(target)
+        if not observe(target):
+            outcome, reason = "step_budget", "stopped by the caller"
+            break
         if st["contacts"] or st["floor"]:
             outcome = "collision"
             reason = (
@@ -335,7 +341,8 @@ def run_episode(
             for _ in range(substeps):
                 mujoco.mj_step(model, data)
                 sense(target)
-            observe(target)
+            if not observe(target):
+                break
         if st["contacts"] or st["floor"]:
             outcome = "collision"
             reason = "contact while settling"

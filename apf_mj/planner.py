@@ -81,6 +81,7 @@ class StepInfo:
     min_clearance: float  # smallest sampled surface clearance at q_n [m] (inf: no obstacle)
     local_minimum: bool  # a local minimum was detected at this step
     escaping: bool  # the escape force acted at this step
+    escape_started: bool  # ... and this step started a new escape
     trapped: bool  # a local minimum that can no longer be escaped: the planner gives up
 
 
@@ -196,15 +197,16 @@ class APFPlanner:
         reached = att.position_error <= s.position_tolerance and ang_err <= s.orientation_tolerance
         if reached:
             return StepInfo(
-                self.q.copy(),
-                att.position_error,
-                ang_err,
-                True,
-                len(links),
-                min_clear,
-                False,
-                False,
-                False,
+                q=self.q.copy(),
+                position_error=att.position_error,
+                orientation_error=ang_err,
+                reached=True,
+                n_critical=len(links),
+                min_clearance=min_clear,
+                local_minimum=False,
+                escaping=False,
+                escape_started=False,
+                trapped=False,
             )
 
         # Eq. (13) and the weights of Eq. (15) (see the module docstring).
@@ -245,11 +247,13 @@ class APFPlanner:
         # Local minimum test over the horizon, then the escape force (Section 3).
         local_min = False
         trapped = False
+        started = False
         if self._escape_left == 0 and self._trapped():
             local_min = True
             self.local_minima += 1
             if s.escape and self.escapes < s.max_escapes:
                 self._start_escape(att.force, f_rep_sum)
+                started = True
             else:
                 trapped = True
         escaping = self._escape_left > 0
@@ -267,15 +271,16 @@ class APFPlanner:
         self._window.push(self.q)
         self.steps += 1
         return StepInfo(
-            self.q.copy(),
-            att.position_error,
-            ang_err,
-            False,
-            len(links),
-            min_clear,
-            local_min,
-            escaping,
-            trapped,
+            q=self.q.copy(),
+            position_error=att.position_error,
+            orientation_error=ang_err,
+            reached=False,
+            n_critical=len(links),
+            min_clearance=min_clear,
+            local_minimum=local_min,
+            escaping=escaping,
+            escape_started=started,
+            trapped=trapped,
         )
 
     # -------------------------------------------------------------------------------------

@@ -88,7 +88,7 @@ def build_scene(scenario: Scenario) -> Scene:
         width=256,
         height=256,
     )
-    mat = spec.add_material(name="floor", texrepeat=[8, 8], reflectance=0.05)
+    mat = spec.add_material(name="floor", texrepeat=[8, 8], reflectance=0.0)
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
     world = spec.worldbody
     world.add_geom(
@@ -128,7 +128,7 @@ def build_scene(scenario: Scenario) -> Scene:
 def _add_cameras(spec: mujoco.MjSpec, obstacles: tuple[Obstacle, ...]) -> None:
     world = spec.worldbody
     target = np.array([0.35, 0.25, 0.3])
-    pos = np.array([1.9, -1.3, 1.3])
+    pos = np.array([0.85, -1.55, 1.05])
     world.add_camera(name="three_quarter", pos=pos.tolist(), xyaxes=look_at_xyaxes(pos, target))
     gantry = next((o for o in obstacles if isinstance(o, Gantry)), None)
     if gantry is not None:

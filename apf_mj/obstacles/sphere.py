@@ -39,7 +39,7 @@ class Sphere(Obstacle):
     radius: float
 
     #: Opaque colour of the MuJoCo geom (r, g, b, a).
-    RGBA = (0.85, 0.25, 0.2, 1.0)
+    RGBA = (0.35, 0.65, 0.55, 1.0)  # teal: red is kept for contacts in videos
 
     def __post_init__(self):
         object.__setattr__(self, "center", check_vec3("Sphere", "center", self.center))

@@ -1,0 +1,345 @@
+"""Headless videos of episodes: MuJoCo's offscreen renderer, markers, overlay, H.264 via mediapy.
+
+A frame shows, as the paper's Figures 10 and 12 do, the robot, the obstacles (the gantry
+semi-transparent), the start (blue) and goal (red) points, the flange path drawn as it grows
+(black), RGB axes at the flange and at the goal, and a text overlay (time, step, distance to the
+goal, minimum clearance, contacts so far). A geom in contact turns red and a red marker sits at
+each contact point.
+
+Rendering is offline: an episode records its measured joints at every control tick, and each
+video frame replays the tick nearest its time (``mj_forward`` recomputes the contacts there).
+Offscreen GL needs ``MUJOCO_GL``; :mod:`apf_mj` sets it to ``egl`` on Linux when it is unset.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .errors import ApfMjError
+from .kinematics import Kinematics
+from .scene import CAMERAS, Scene
+
+__all__ = [
+    "PRESETS",
+    "RenderError",
+    "RenderStats",
+    "VideoSettings",
+    "read_video",
+    "render_frames",
+    "write_video",
+]
+
+PRESETS = ("fast", "quality")
+CONTACT_RGBA = (1.0, 0.0, 0.0, 1.0)
+
+
+class RenderError(ApfMjError):
+    """Offscreen rendering is not possible here (no GL backend, bad size)."""
+
+
+@dataclass(frozen=True)
+class VideoSettings:
+    """How an episode becomes a clip."""
+
+    camera: str = "three_quarter"  # one of apf_mj.scene.CAMERAS
+    width: int = 640  # [px]
+    height: int = 480  # [px]
+    fps: int = 30  # frames per second of the file
+    speed: float = 1.0  # playback speed: 2 shows 2 s of simulated time per second
+    preset: str = "fast"  # "fast": no shadows, no multisampling; "quality": both
+    overlay: bool = True
+    max_path_points: int = 200  # the drawn flange path is subsampled to this many points
+
+    def __post_init__(self):
+        if self.camera not in CAMERAS:
+            raise ValueError(f"camera: expected one of {list(CAMERAS)}, got {self.camera!r}")
+        if self.preset not in PRESETS:
+            raise ValueError(f"preset: expected one of {list(PRESETS)}, got {self.preset!r}")
+        for name in ("width", "height", "fps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 16 and name != "fps" or v < 1:
+                raise ValueError(f"{name}: expected a positive whole number, got {v!r}")
+        if not (math.isfinite(self.speed) and self.speed > 0):
+            raise ValueError(f"speed: expected a number > 0, got {self.speed!r}")
+
+
+@dataclass(frozen=True)
+class RenderStats:
+    frames: int
+    seconds: float  # wall time spent rendering and encoding
+    path: str | None = None
+
+    @property
+    def fps(self) -> float:
+        """Frames rendered per wall-clock second."""
+        return self.frames / self.seconds if self.seconds > 0 else float("inf")
+
+
+def _renderer(model: mujoco.MjModel, settings: VideoSettings) -> mujoco.Renderer:
+    quality = settings.preset == "quality"
+    model.vis.quality.offsamples = 4 if quality else 0
+    model.vis.quality.shadowsize = 4096 if quality else 0
+    if settings.width > model.vis.global_.offwidth or settings.height > model.vis.global_.offheight:
+        raise RenderError(
+            f"a {settings.width}x{settings.height} frame exceeds the scene's offscreen buffer "
+            f"({model.vis.global_.offwidth}x{model.vis.global_.offheight}); choose a smaller size"
+        )
+    try:
+        r = mujoco.Renderer(model, settings.height, settings.width, max_geom=20000)
+    except Exception as exc:  # the GL backends raise many kinds of errors
+        backend = os.environ.get("MUJOCO_GL", "(unset)")
+        chosen = getattr(getattr(mujoco, "GLContext", None), "__module__", "")
+        if backend == "egl" and chosen and ".egl" not in chosen:
+            raise RenderError(
+                f"mujoco was imported before MUJOCO_GL=egl was set and picked {chosen}; set "
+                "MUJOCO_GL=egl in the environment (or import apf_mj before mujoco)"
+            ) from None
+        raise RenderError(
+            f"cannot create an offscreen OpenGL context (MUJOCO_GL={backend}): {exc}. "
+            "Install Mesa's EGL (Debian/Ubuntu: apt-get install -y libegl1 libgl1-mesa-dri) and "
+            "set MUJOCO_GL=egl before Python starts, or use MUJOCO_GL=osmesa with libosmesa6"
+        ) from None
+    r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = quality
+    r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = quality
+    return r
+
+
+def _add_geom(scn: mujoco.MjvScene, gtype, size, pos, mat, rgba) -> None:
+    if scn.ngeom >= scn.maxgeom:
+        return
+    mujoco.mjv_initGeom(
+        scn.geoms[scn.ngeom],
+        gtype,
+        np.asarray(size, float),
+        np.asarray(pos, float),
+        np.asarray(mat, float).reshape(9),
+        np.asarray(rgba, np.float32),
+    )
+    scn.ngeom += 1
+
+
+def _add_connector(scn, gtype, width, a, b, rgba) -> None:
+    if scn.ngeom >= scn.maxgeom:
+        return
+    g = scn.geoms[scn.ngeom]
+    mujoco.mjv_initGeom(
+        g, gtype, np.zeros(3), np.zeros(3), np.eye(3).reshape(9), np.asarray(rgba, np.float32)
+    )
+    mujoco.mjv_connector(g, gtype, width, np.asarray(a, float), np.asarray(b, float))
+    scn.ngeom += 1
+
+
+def _add_frame(scn, pos, rot, length=0.08, width=0.006) -> None:
+    for axis, rgba in zip(range(3), ((1, 0, 0, 1), (0, 0.8, 0, 1), (0, 0.3, 1, 1))):
+        _add_connector(
+            scn, mujoco.mjtGeom.mjGEOM_CAPSULE, width, pos, pos + length * rot[:, axis], rgba
+        )
+
+
+def _overlay(frame: np.ndarray, lines: list[str]) -> np.ndarray:
+    from PIL import Image, ImageDraw, ImageFont
+
+    img = Image.fromarray(frame)
+    draw = ImageDraw.Draw(img, "RGBA")
+    size = max(10, frame.shape[0] // 32)
+    try:
+        font = ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1
+        font = ImageFont.load_default()
+    pad = size // 2
+    height = (size + 3) * len(lines) + pad
+    width = max(draw.textlength(s, font=font) for s in lines) + 2 * pad
+    draw.rectangle([0, 0, width, height], fill=(0, 0, 0, 140))
+    for i, s in enumerate(lines):
+        draw.text((pad, pad // 2 + i * (size + 3)), s, font=font, fill=(255, 255, 255, 255))
+    return np.asarray(img)
+
+
+def frame_ticks(times: np.ndarray, settings: VideoSettings) -> np.ndarray:
+    """Index of the recorded tick shown in each video frame, shape (nframes,)."""
+    times = np.asarray(times, dtype=float)
+    duration = times[-1] - times[0]
+    n = max(1, int(math.floor(duration / settings.speed * settings.fps)) + 1)
+    t = times[0] + np.arange(n) * settings.speed / settings.fps
+    return np.clip(np.searchsorted(times, t - 1e-9), 0, len(times) - 1)
+
+
+def render_frames(
+    scene: Scene,
+    traj,
+    settings: VideoSettings = VideoSettings(),
+    *,
+    result=None,
+    progress: bool = False,
+):
+    """Yield the video frames of a recorded episode, each (height, width, 3) uint8."""
+    model = scene.model
+    data = mujoco.MjData(model)
+    kin = Kinematics(model)
+    adr = kin.joint_qpos_adr
+    series = traj.arrays()
+    q, times, flange = series["q"], series["time"], series["flange"]
+    if len(times) == 0:
+        return
+    goal_pos = np.asarray(scene.scenario.goal.position, dtype=float)
+    goal_rot = scene.scenario.goal.matrix()[:3, :3]
+    ticks = frame_ticks(times, settings)
+    robot_geoms = set(np.flatnonzero(model.geom_contype == 1).tolist())
+    obstacle_geoms = set(np.flatnonzero(model.geom_contype == 2).tolist())
+    option = mujoco.MjvOption()
+    option.flags[mujoco.mjtVisFlag.mjVIS_CONTACTPOINT] = True
+    option.geomgroup[:] = [1, 1, 1, 0, 0, 0]  # floor, obstacles, visual robot; not collision
+    contacts_so_far = 0
+    last_tick = -1
+    bar = _progress(len(ticks)) if progress else None
+    events = list(getattr(traj, "events", []))
+    with _renderer(model, settings) as r:
+        for n, k in enumerate(ticks):
+            data.qpos[adr] = q[k]
+            mujoco.mj_forward(model, data)
+            for j in range(last_tick + 1, k + 1):
+                contacts_so_far += int(series["contacts"][j])
+            last_tick = max(last_tick, k)
+            r.update_scene(data, camera=settings.camera, scene_option=option)
+            scn = r.scene
+            touching = set()
+            for c in data.contact[: data.ncon]:
+                pair = {int(c.geom1), int(c.geom2)}
+                if pair & robot_geoms and pair & obstacle_geoms:
+                    touching |= pair
+                    _add_geom(
+                        scn,
+                        mujoco.mjtGeom.mjGEOM_SPHERE,
+                        [0.025, 0, 0],
+                        c.pos,
+                        np.eye(3),
+                        CONTACT_RGBA,
+                    )
+            if touching:
+                body_of = model.geom_bodyid
+                bodies = {int(body_of[g]) for g in touching if g in robot_geoms}
+                for i in range(scn.ngeom):
+                    g = scn.geoms[i]
+                    if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and (
+                        g.objid in touching
+                        or (0 <= g.objid < model.ngeom and int(body_of[g.objid]) in bodies)
+                    ):
+                        g.rgba[:] = CONTACT_RGBA
+            _add_geom(
+                scn,
+                mujoco.mjtGeom.mjGEOM_SPHERE,
+                [0.02, 0, 0],
+                flange[0],
+                np.eye(3),
+                (0.1, 0.3, 1.0, 1),
+            )
+            _add_geom(
+                scn,
+                mujoco.mjtGeom.mjGEOM_SPHERE,
+                [0.02, 0, 0],
+                goal_pos,
+                np.eye(3),
+                (1.0, 0.1, 0.1, 1),
+            )
+            _add_frame(scn, goal_pos, goal_rot)
+            kin.update(q[k])
+            _add_frame(scn, kin.flange_pos(), kin.flange_mat())
+            path = flange[: k + 1]
+            if len(path) > settings.max_path_points:
+                path = path[np.linspace(0, len(path) - 1, settings.max_path_points).astype(int)]
+            for a, b in zip(path[:-1], path[1:]):
+                _add_connector(scn, mujoco.mjtGeom.mjGEOM_LINE, 3.0, a, b, (0, 0, 0, 1))
+            frame = r.render()
+            if settings.overlay:
+                dist = float(np.linalg.norm(goal_pos - flange[k]))
+                clear = float(np.min(series["clearance"][: k + 1]))
+                step = int(
+                    round(
+                        (times[k] - times[0]) / max(scene.scenario.simulation.control_period, 1e-9)
+                    )
+                )
+                if result is not None:
+                    step = min(step, result.steps)
+                lines = [
+                    f"t {times[k]:6.2f} s   step {step}",
+                    f"goal {100 * dist:6.1f} cm   clearance {100 * clear:5.1f} cm",
+                    f"contacts {contacts_so_far}",
+                ]
+                shown = [e for e in events if e[0] <= times[k]]
+                if shown:
+                    lines.append(f"{shown[-1][1]} at {shown[-1][0]:.2f} s")
+                if result is not None and n == len(ticks) - 1:
+                    lines.append(f"{result.outcome}")
+                frame = _overlay(frame, lines)
+                if touching:
+                    frame = _contact_banner(frame)
+            if bar:
+                bar.update(1)
+            yield frame
+    if bar:
+        bar.close()
+
+
+def _contact_banner(frame: np.ndarray) -> np.ndarray:
+    """A red border: a contact is impossible to miss."""
+    out = frame.copy()
+    b = max(3, frame.shape[0] // 60)
+    out[:b], out[-b:], out[:, :b], out[:, -b:] = (255, 0, 0), (255, 0, 0), (255, 0, 0), (255, 0, 0)
+    return out
+
+
+def _progress(total: int):
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        return None
+    return tqdm(total=total, desc="rendering", unit="frame", file=sys.stderr, leave=False)
+
+
+def _ffmpeg() -> None:
+    import imageio_ffmpeg
+    import mediapy
+
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+
+
+def read_video(path) -> np.ndarray:
+    """Decode a video file to frames, shape (n, height, width, 3), with imageio-ffmpeg's ffmpeg."""
+    import mediapy
+
+    _ffmpeg()
+    return mediapy.read_video(str(path))
+
+
+def write_video(
+    path,
+    scene: Scene,
+    traj,
+    settings: VideoSettings = VideoSettings(),
+    *,
+    result=None,
+    progress: bool = True,
+) -> RenderStats:
+    """Render a recorded episode to an H.264 MP4 at ``path``; returns frames and timing."""
+    import mediapy
+
+    _ffmpeg()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    n = 0
+    with mediapy.VideoWriter(
+        path, shape=(settings.height, settings.width), fps=settings.fps, codec="h264"
+    ) as writer:
+        for frame in render_frames(scene, traj, settings, result=result, progress=progress):
+            writer.add_image(frame)
+            n += 1
+    return RenderStats(n, time.perf_counter() - t0, str(path))

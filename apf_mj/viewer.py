@@ -1,0 +1,54 @@
+"""``apf-mj view``: an episode live in MuJoCo's passive viewer (needs a display)."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from .errors import ApfMjError
+
+__all__ = ["has_display", "view_episode"]
+
+
+def has_display() -> bool:
+    """Whether a window can be opened: a display on Linux; macOS and Windows always have one."""
+    if sys.platform.startswith("linux"):
+        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return True
+
+
+def view_episode(scenario, start_index: int = 0, *, mode: str = "physics", realtime: float = 1.0):
+    """Run one episode while MuJoCo's passive viewer shows it; returns the EpisodeResult."""
+    if not has_display():
+        raise ApfMjError(
+            "apf-mj view needs a display (DISPLAY or WAYLAND_DISPLAY is not set); on a headless "
+            "machine render a video instead: apf-mj render SCENARIO"
+        )
+    import mujoco.viewer
+
+    from .episode import run_episode
+    from .scene import build_scene
+
+    scene = build_scene(scenario)
+    period = scenario.simulation.control_period / realtime
+    state = {"viewer": None, "next": time.perf_counter()}
+
+    def on_tick(model, data):
+        if state["viewer"] is None:
+            state["viewer"] = mujoco.viewer.launch_passive(model, data)
+        v = state["viewer"]
+        if not v.is_running():
+            return False
+        v.sync()
+        state["next"] += period
+        time.sleep(max(0.0, state["next"] - time.perf_counter()))
+        return True
+
+    result, _ = run_episode(
+        scenario, start_index=start_index, mode=mode, scene=scene, on_tick=on_tick
+    )
+    v = state["viewer"]
+    while v is not None and v.is_running():  # keep the last frame until the window is closed
+        time.sleep(0.05)
+    return result

@@ -1,0 +1,159 @@
+"""Headless videos and plots: a clip renders, decodes, moves, shows the robot and marks contacts."""
+
+import os
+
+import mujoco
+import numpy as np
+import pytest
+
+from apf_mj.cli import main
+from apf_mj.episode import run_episode
+from apf_mj.render import (
+    RenderError,
+    VideoSettings,
+    frame_ticks,
+    read_video,
+    render_frames,
+    write_video,
+)
+from apf_mj.scenario import load_scenario
+from apf_mj.scene import build_scene
+
+SMALL = VideoSettings(width=160, height=120, fps=10, speed=2.0)
+
+
+def _gl_or_skip(scene):
+    try:
+        with mujoco.Renderer(scene.model, 32, 32):
+            pass
+    except Exception as exc:
+        if os.environ.get("APF_MJ_REQUIRE_GL"):
+            raise
+        pytest.skip(f"no offscreen GL here ({exc}); set APF_MJ_REQUIRE_GL=1 to fail instead")
+
+
+@pytest.fixture(scope="module")
+def sphere_episode():
+    sc = load_scenario("paper_sphere", {"planner.max_steps": 150})
+    scene = build_scene(sc)
+    _gl_or_skip(scene)
+    result, traj = run_episode(sc, scene=scene, record=True)
+    return scene, result, traj
+
+
+def test_clip_renders_and_decodes(tmp_path, sphere_episode):
+    scene, result, traj = sphere_episode
+    path = tmp_path / "clip.mp4"
+    stats = write_video(path, scene, traj, SMALL, result=result, progress=False)
+    frames = read_video(path)
+    expected = len(frame_ticks(traj.arrays()["time"], SMALL))
+    assert stats.frames == expected == len(frames)
+    assert frames.shape[1:] == (120, 160, 3)
+    # Frames differ over time (the arm moves), and none is blank.
+    assert np.abs(frames[0].astype(float) - frames[-1].astype(float)).mean() > 1.0
+    assert all(f.std() > 10 for f in frames)
+
+
+def test_robot_is_in_the_picture(sphere_episode):
+    """Hiding the robot's visual geoms changes a visible part of the frame."""
+    scene, _, traj = sphere_episode
+    m = scene.model
+    d = mujoco.MjData(m)
+    d.qpos[:6] = traj.q[0]
+    mujoco.mj_forward(m, d)
+    with mujoco.Renderer(m, 120, 160) as r:
+        opt = mujoco.MjvOption()
+        r.update_scene(d, camera="three_quarter", scene_option=opt)
+        with_robot = r.render().astype(float)
+        opt.geomgroup[2] = 0
+        r.update_scene(d, camera="three_quarter", scene_option=opt)
+        without = r.render().astype(float)
+    changed = (np.abs(with_robot - without).sum(axis=2) > 30).mean()
+    assert changed > 0.01
+
+
+def _red_pixels(frame):
+    f = frame.astype(int)
+    return int(((f[..., 0] > 200) & (f[..., 1] < 60) & (f[..., 2] < 60)).sum())
+
+
+def test_contact_is_marked():
+    """An arm driven into the sphere (k_rep = 0): the contact frame is full of red."""
+    sc = load_scenario("paper_sphere", {"planner.k_rep": 0.0})
+    scene = build_scene(sc)
+    _gl_or_skip(scene)
+    result, traj = run_episode(sc, scene=scene, record=True)
+    assert result.outcome == "collision"
+    frames = list(
+        render_frames(scene, traj, VideoSettings(width=160, height=120, fps=30), result=result)
+    )
+    assert _red_pixels(frames[-1]) > 20 * max(1, _red_pixels(frames[0]))
+    assert _red_pixels(frames[-1]) > 0.02 * 160 * 120
+
+
+def test_frame_size_beyond_the_buffer_is_a_clear_error(sphere_episode):
+    scene, _, traj = sphere_episode
+    with pytest.raises(RenderError, match="smaller size"):
+        next(render_frames(scene, traj, VideoSettings(width=4000, height=3000)))
+
+
+def test_video_settings_are_validated():
+    with pytest.raises(ValueError, match="camera"):
+        VideoSettings(camera="nowhere")
+    with pytest.raises(ValueError, match="speed"):
+        VideoSettings(speed=0)
+
+
+def test_cli_run_with_video_and_plots(tmp_path, capsys, sphere_episode):
+    out = tmp_path / "v" / "s.mp4"
+    code = main(
+        [
+            "run",
+            "paper_sphere",
+            "--kinematic",
+            "--set",
+            "planner.max_steps=40",
+            "--video",
+            str(out),
+            "--width",
+            "160",
+            "--height",
+            "120",
+            "--fps",
+            "10",
+        ]
+    )
+    assert code == 1  # step budget, not reached
+    text = capsys.readouterr().out
+    assert "frames/s rendered" in text
+    assert out.exists() and (tmp_path / "v" / "s_joints.png").exists()
+    from PIL import Image
+
+    img = Image.open(tmp_path / "v" / "s_distances.png")
+    assert img.size[0] > 400
+
+
+def test_plots_mark_local_minima(tmp_path):
+    from apf_mj.plots import plot_episode
+
+    sc = load_scenario(
+        "paper_table4",
+        {
+            "planner.repulsion_profile": "paper",
+            "planner.repulsion_fade_distance": 0.1,
+            "planner.k_rep": 0.001,
+            "planner.max_escapes": 1,
+        },
+    )
+    result, traj = run_episode(sc, start_index=5, mode="kinematic", record=True)
+    assert any(kind == "local_minimum" for _, kind in traj.events)
+    paths = plot_episode(traj, result, sc, tmp_path, "t4")
+    assert [p.name for p in paths] == ["t4_joints.png", "t4_distances.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)
+
+
+def test_view_without_display_is_a_clear_message(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view", "paper_sphere"]) == 2
+    assert "needs a display" in capsys.readouterr().err
