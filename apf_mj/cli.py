@@ -234,6 +234,70 @@ def _cmd_view(args) -> int:
     return 0 if result.success else 1
 
 
+def _cmd_sweep(args) -> int:
+    from .report import write_report
+    from .sweep import load_sweep, read_rows, replay, run_sweep
+
+    info = run_sweep(
+        args.sweep,
+        args.out,
+        workers=args.workers,
+        episodes=args.episodes,
+        backend=args.backend,
+        address=args.address,
+        progress=not args.quiet,
+    )
+    rate = info["tasks"] / info["wall_time"] if info["wall_time"] > 0 else float("nan")
+    print(
+        f"{info['tasks']} tasks ({info['new_rows']} episodes) in {info['wall_time']:.1f} s "
+        f"({rate:.2f} tasks/s); {info['skipped']} already done; rows in {info['csv']}"
+    )
+    summary = write_report(args.out)
+    _print_summary(summary)
+    print(f"report: {Path(args.out) / 'report.md'}")
+    if args.video_failures:
+        from .render import VideoSettings, write_video
+
+        sweep = load_sweep(args.sweep)
+        failed = [
+            r
+            for r in read_rows(Path(args.out) / "episodes.csv")
+            if r["outcome"]
+            not in ("reached", "start_in_collision", "goal_in_collision", "unreachable", "error")
+        ]
+        failed.sort(key=lambda r: (int(r["episode"]), int(r["variant"]), int(r["start_index"])))
+        for r in failed[: args.video_failures]:
+            e, v, k = int(r["episode"]), int(r["variant"]), int(r["start_index"])
+            scene, _, result, traj = replay(sweep.path, e, v, k)
+            path = Path(args.out) / "videos" / f"episode{e}_variant{v}_start{k}.mp4"
+            stats = write_video(path, scene, traj, VideoSettings(), result=result, progress=False)
+            print(f"  {path}: {result.outcome}, {stats.frames} frames")
+    return 0
+
+
+def _print_summary(summary: dict) -> None:
+    for label, s in summary.items():
+        if s["success_rate"] is None:
+            print(f"  {label}: no valid episode")
+            continue
+        lo, hi = s["success_ci95"]
+        p5 = s["min_clearance_m"]["p5"]
+        print(
+            f"  {label}: success {s['success_rate']:.1%} [{lo:.1%}, {hi:.1%}] of {s['valid']} "
+            f"valid episodes, collisions {s['collision']}, min clearance p5 "
+            f"{'-' if p5 is None else f'{p5:.4f} m'}"
+        )
+
+
+def _cmd_report(args) -> int:
+    from .report import write_report
+
+    summary = write_report(args.dir)
+    _print_summary(summary)
+    print(f"report: {Path(args.dir) / 'report.md'}")
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from .scenario import SCENARIO_DIR
 
@@ -322,6 +386,27 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--realtime", type=float, default=1.0, help="speed relative to real time")
     s.add_argument("--set", action="append", metavar="KEY=VALUE")
     s.set_defaults(func=_cmd_view)
+
+    s = sub.add_parser("sweep", help="run (or resume) a scenario sweep")
+    s.add_argument("sweep", help="sweep file (or the name of one in scenarios/)")
+    s.add_argument("--out", required=True, help="results folder (episodes.csv, report.md)")
+    s.add_argument("--workers", type=int, help="worker processes (default: the core count)")
+    s.add_argument("--episodes", type=int, help="override the file's number of problems")
+    s.add_argument("--backend", default="process", choices=("process", "ray"))
+    s.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
+    s.add_argument(
+        "--video-failures",
+        type=int,
+        default=0,
+        metavar="K",
+        help="render the first K failed episodes to OUT/videos/",
+    )
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_sweep)
+
+    s = sub.add_parser("report", help="statistics of a sweep's results folder")
+    s.add_argument("dir")
+    s.set_defaults(func=_cmd_report)
 
     s = sub.add_parser("demo", help="the main job: the paper's two scenarios, with videos")
     s.add_argument("--out", default="videos", help="folder for the videos and plots")

@@ -34,11 +34,14 @@ else:  # pragma: no cover
 __all__ = [
     "SCENARIO_DIR",
     "Pose",
+    "Reader",
     "Scenario",
     "Start",
     "apply_overrides",
     "load_scenario",
     "parse_angle",
+    "read_toml",
+    "resolve_path",
     "scenario_from_dict",
 ]
 
@@ -165,7 +168,7 @@ def parse_angle(text: str) -> float:
 
 
 # ---------------------------------------------------------------------------------------------
-class _Reader:
+class Reader:
     """Typed look-ups into a TOML table that raise ScenarioError with the full key."""
 
     def __init__(self, path: str | Path | None):
@@ -213,7 +216,7 @@ class _Reader:
 
 
 def _read_pose(
-    r: _Reader, d: dict, prefix: str, *, allow_q: bool
+    r: Reader, d: dict, prefix: str, *, allow_q: bool
 ) -> tuple[Pose | None, tuple | None]:
     """A pose table: position + (euler_zyx | quat), or q when allowed. Returns (pose, q)."""
     has_q = "q" in d
@@ -246,7 +249,7 @@ def _read_pose(
     return Pose(position, tuple(float(x) for x in quat)), None
 
 
-def _read_obstacle(r: _Reader, d: Any, key: str) -> Obstacle:
+def _read_obstacle(r: Reader, d: Any, key: str) -> Obstacle:
     if not isinstance(d, dict):
         r.fail(key, "a table (use [[obstacles]])", d)
     kind = d.get("type")
@@ -289,7 +292,7 @@ def _read_obstacle(r: _Reader, d: Any, key: str) -> Obstacle:
         r.fail(key, f"a valid {kind} ({exc})")
 
 
-def _read_settings(r: _Reader, d: dict | None, cls, key: str):
+def _read_settings(r: Reader, d: dict | None, cls, key: str):
     if d is None:
         return cls()
     names = {f.name for f in fields(cls)}
@@ -317,7 +320,7 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
     """Validate a scenario given as a dict (the parsed TOML) and build it."""
     from .dh import fk_flange
 
-    r = _Reader(path)
+    r = Reader(path)
     top = {"name", "description", "robot", "start", "goal", "obstacles", "planner", "simulation"}
     r.check_keys(data, top, "", "the top level")
     if "name" not in data:
@@ -407,21 +410,32 @@ def apply_overrides(data: dict, overrides: dict[str, Any] | None, path=None) -> 
     return data
 
 
+def resolve_path(path: str | Path, folder: Path = SCENARIO_DIR) -> Path:
+    """``path`` itself, or a bare name (``paper_gantry``) looked up in ``folder``."""
+    p = Path(path)
+    if not p.exists() and p.suffix == "" and (folder / f"{p.name}.toml").exists():
+        p = folder / f"{p.name}.toml"
+    if not p.is_file():
+        known = sorted(x.stem for x in folder.glob("*.toml")) if folder.is_dir() else []
+        raise ScenarioError(p, "(file)", f"an existing file; shipped scenarios and sweeps: {known}")
+    return p
+
+
+def read_toml(path: str | Path) -> dict:
+    """Parse a TOML file; syntax and encoding errors become ScenarioError."""
+    p = Path(path)
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(p, "(syntax)", f"valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(p, "(file)", "a UTF-8 text file") from None
+
+
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
     """Read and validate a scenario file. A bare name (``paper_gantry``) looks in ``scenarios/``.
 
     ``overrides`` sets dotted keys before validation, e.g. ``{"planner.k_rep": 0.01}``.
     """
-    p = Path(path)
-    if not p.exists() and p.suffix == "" and (SCENARIO_DIR / f"{p.name}.toml").exists():
-        p = SCENARIO_DIR / f"{p.name}.toml"
-    if not p.is_file():
-        known = sorted(x.stem for x in SCENARIO_DIR.glob("*.toml")) if SCENARIO_DIR.is_dir() else []
-        raise ScenarioError(p, "(file)", f"an existing scenario file; shipped scenarios: {known}")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(p, "(syntax)", f"valid TOML ({exc})") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(p, "(file)", "a UTF-8 text file") from None
-    return scenario_from_dict(apply_overrides(data, overrides, p), p)
+    p = resolve_path(path)
+    return scenario_from_dict(apply_overrides(read_toml(p), overrides, p), p)

@@ -28,7 +28,7 @@ class PlannerSettings:
     slow_down_distance: float = 0.05  # [m] the step shrinks linearly below this position error
     slow_down_angle: float = 0.2  # [rad] ... and below this orientation error
     # Near the goal the repulsion is faded by min(1, max(e_p / d_f, e_o / a_f))^2 (0 disables):
-    repulsion_fade_distance: float = 0.15  # [m] d_f
+    repulsion_fade_distance: float = 0.3  # [m] d_f
     repulsion_fade_angle: float = 0.3  # [rad] a_f
     sample_spacing: float = 0.025  # [m] between samples along each capsule axis (>= 2 each)
     # "continuous": the fields' forces times (1 - |dX| / influence_distance), so they vanish at

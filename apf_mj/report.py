@@ -1,0 +1,258 @@
+"""Statistics of a sweep: ``apf-mj report DIR`` writes ``report.md``, ``summary.json`` and plots.
+
+Per planner variant, side by side: success rate with a 95 % Wilson score interval, collision
+rate (episodes with any robot-obstacle contact; a success with a contact is flagged as a bug),
+the outcome breakdown, percentiles of minimum clearance, steps and path length, planner step
+time, and local-minimum escapes. Episodes whose start was already in collision, or whose goal
+was unusable, are counted in the breakdown but left out of the success rate ("valid" episodes).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from .episode import OUTCOMES
+from .errors import ApfMjError
+from .sweep import read_rows
+
+__all__ = ["wilson_interval", "summarize", "write_report"]
+
+INVALID = ("start_in_collision", "goal_in_collision", "unreachable")
+ALL_OUTCOMES = (*OUTCOMES, "error")
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion (0, 1 for n = 0)."""
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _num(rows, key):
+    out = []
+    for r in rows:
+        v = r.get(key, "")
+        if v not in ("", None):
+            out.append(float(v))
+    return np.asarray(out)
+
+
+def _pct(a: np.ndarray, qs=(5, 50, 95)) -> dict:
+    if len(a) == 0:
+        return {f"p{q}": None for q in qs}
+    return {f"p{q}": float(np.percentile(a, q)) for q in qs}
+
+
+def summarize(rows: list[dict]) -> dict:
+    """The statistics of episodes.csv rows, per variant."""
+    variants: dict[str, list[dict]] = {}
+    for r in rows:
+        variants.setdefault(r.get("variant_label") or r["variant"], []).append(r)
+    out = {}
+    for label, rs in sorted(variants.items(), key=lambda kv: int(kv[1][0]["variant"])):
+        outcomes = Counter(r["outcome"] for r in rs)
+        valid = [r for r in rs if r["outcome"] not in INVALID]
+        ok = [r for r in valid if r["outcome"] == "reached"]
+        contact = [r for r in valid if float(r.get("contacts") or 0) > 0]
+        bugs = [r for r in ok if float(r.get("contacts") or 0) > 0]
+        lo, hi = wilson_interval(len(ok), len(valid))
+        escapes = _num(valid, "escapes")
+        escaped_ok = sum(1 for r in ok if float(r.get("escapes") or 0) > 0)
+        out[label] = {
+            "variant": int(rs[0]["variant"]),
+            "episodes": len(rs),
+            "valid": len(valid),
+            "success": len(ok),
+            "success_rate": len(ok) / len(valid) if valid else None,
+            "success_ci95": [lo, hi],
+            "collision": len(contact),
+            "collision_rate": len(contact) / len(valid) if valid else None,
+            "collision_ci95": list(wilson_interval(len(contact), len(valid))),
+            "success_with_contact": len(bugs),
+            "success_with_contact_episodes": [
+                (int(r["episode"]), int(r["start_index"])) for r in bugs
+            ][:20],
+            "outcomes": {k: outcomes.get(k, 0) for k in ALL_OUTCOMES},
+            "min_clearance_m": _pct(_num(valid, "min_clearance")),
+            "steps_to_goal": _pct(_num(ok, "steps")),
+            "path_length_m": _pct(_num(ok, "path_length")),
+            "planner_step_us": {
+                "p50": float(np.median(_num(valid, "planner_step_us_p50")))
+                if len(_num(valid, "planner_step_us_p50"))
+                else None,
+                "p98": float(np.median(_num(valid, "planner_step_us_p98")))
+                if len(_num(valid, "planner_step_us_p98"))
+                else None,
+            },
+            "local_minima_mean": float(_num(valid, "local_minima").mean()) if len(valid) else None,
+            "episodes_with_escapes": int((escapes > 0).sum()),
+            "successes_after_escape": escaped_ok,
+        }
+    return out
+
+
+def _f(x, fmt="{:.3f}"):
+    return "-" if x is None else fmt.format(x)
+
+
+def _markdown(summary: dict, meta: dict) -> str:
+    labels = list(summary)
+    lines = [f"# Sweep report: {meta.get('name', '')}", ""]
+    if meta:
+        lines += [
+            f"- sweep file: `{meta.get('sweep', '')}`",
+            f"- problems: {meta.get('episodes')}, seed {meta.get('seed')}, mode {meta.get('mode')}",
+            "",
+        ]
+
+    def pct(s, key, fmt):
+        return " / ".join(_f(s[key][p], fmt) for p in ("p5", "p50", "p95"))
+
+    def ci(s, rate, interval):
+        lo, hi = s[interval]
+        return f"{_f(s[rate], '{:.1%}')} [{lo:.1%}, {hi:.1%}]"
+
+    rows = [
+        ("episodes (rows)", lambda s: str(s["episodes"])),
+        ("valid episodes", lambda s: str(s["valid"])),
+        ("success rate [95 % CI]", lambda s: ci(s, "success_rate", "success_ci95")),
+        ("collision rate [95 % CI]", lambda s: ci(s, "collision_rate", "collision_ci95")),
+        ("successes with a contact (bug)", lambda s: str(s["success_with_contact"])),
+    ]
+    rows += [
+        (f"outcome: {k}", partial(lambda s, k: str(s["outcomes"][k]), k=k)) for k in ALL_OUTCOMES
+    ]
+    rows += [
+        ("min clearance [m] p5 / p50 / p95", lambda s: pct(s, "min_clearance_m", "{:.3f}")),
+        ("steps to goal p5 / p50 / p95", lambda s: pct(s, "steps_to_goal", "{:.0f}")),
+        ("path length [m] p5 / p50 / p95", lambda s: pct(s, "path_length_m", "{:.3f}")),
+        (
+            "planner step p50 / p98 [us]",
+            lambda s: (
+                f"{_f(s['planner_step_us']['p50'], '{:.0f}')}"
+                f" / {_f(s['planner_step_us']['p98'], '{:.0f}')}"
+            ),
+        ),
+        ("local minima per episode (mean)", lambda s: _f(s["local_minima_mean"], "{:.2f}")),
+        ("episodes with escapes", lambda s: str(s["episodes_with_escapes"])),
+        ("successes after an escape", lambda s: str(s["successes_after_escape"])),
+    ]
+    lines.append("| | " + " | ".join(f"`{v}`" for v in labels) + " |")
+    lines.append("|---|" + "---|" * len(labels))
+    for name, fn in rows:
+        lines.append(f"| {name} | " + " | ".join(fn(summary[v]) for v in labels) + " |")
+    bugs = {
+        v: s["success_with_contact_episodes"]
+        for v, s in summary.items()
+        if s["success_with_contact"]
+    }
+    lines.append("")
+    if bugs:
+        lines.append(
+            "**Flagged:** episodes reported as reached although MuJoCo saw a contact "
+            f"(episode, start): {bugs}"
+        )
+    else:
+        lines.append("No episode reported success with a MuJoCo contact.")
+    lines += [
+        "",
+        "Success and collision rates are over valid episodes (start free of contact, "
+        "goal reachable). Intervals are 95 % Wilson score intervals.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _plots(summary: dict, rows: list[dict], out: Path) -> list[Path]:
+    try:
+        import matplotlib
+    except ImportError:
+        return []
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = list(summary)
+    paths = []
+    fig, ax = plt.subplots(figsize=(max(5, 1.6 * len(labels)), 4), dpi=110)
+    rates = [100 * (summary[v]["success_rate"] or 0) for v in labels]
+    err = np.array(
+        [
+            [
+                100 * ((summary[v]["success_rate"] or 0) - summary[v]["success_ci95"][0]),
+                100 * (summary[v]["success_ci95"][1] - (summary[v]["success_rate"] or 0)),
+            ]
+            for v in labels
+        ]
+    ).T
+    ax.bar(range(len(labels)), rates, yerr=err, capsize=4, color="tab:blue")
+    ax.set_xticks(range(len(labels)), labels, rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel("success rate [%] (95 % CI)")
+    ax.set_ylim(0, 100)
+    fig.tight_layout()
+    paths.append(out / "success_by_variant.png")
+    fig.savefig(paths[-1])
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    for v in labels:
+        a = _num(
+            [
+                r
+                for r in rows
+                if (r.get("variant_label") or r["variant"]) == v and r["outcome"] not in INVALID
+            ],
+            "min_clearance",
+        )
+        if len(a):
+            ax.hist(a, bins=40, histtype="step", label=v)
+    ax.set_xlabel("minimum link-obstacle clearance over the episode [m]")
+    ax.set_ylabel("episodes")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "clearance_histogram.png")
+    fig.savefig(paths[-1])
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(max(5, 1.6 * len(labels)), 4), dpi=110)
+    bottom = np.zeros(len(labels))
+    for k in ALL_OUTCOMES:
+        vals = np.array([summary[v]["outcomes"][k] for v in labels], dtype=float)
+        if vals.sum():
+            ax.bar(range(len(labels)), vals, bottom=bottom, label=k)
+            bottom += vals
+    ax.set_xticks(range(len(labels)), labels, rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel("episodes")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "outcomes.png")
+    fig.savefig(paths[-1])
+    plt.close(fig)
+    return paths
+
+
+def write_report(out_dir, *, plots: bool = True) -> dict:
+    """Read ``OUT/episodes.csv``; write ``report.md``, ``summary.json`` and plots; return the
+    summary."""
+    out = Path(out_dir)
+    rows = read_rows(out / "episodes.csv")
+    if not rows:
+        raise ApfMjError(f"{out / 'episodes.csv'}: no episodes to report (run apf-mj sweep first)")
+    meta = {}
+    if (out / "sweep.json").exists():
+        meta = json.loads((out / "sweep.json").read_text())
+    summary = summarize(rows)
+    (out / "summary.json").write_text(json.dumps({"meta": meta, "variants": summary}, indent=2))
+    (out / "report.md").write_text(_markdown(summary, meta))
+    if plots:
+        _plots(summary, rows, out)
+    return summary

@@ -1,0 +1,798 @@
+"""Scenario sweeps: randomised problems x a grid of planner variants, resumable, on a process pool
+or on Ray.
+
+A sweep file (TOML, see README "Sweeps") names a base scenario and what varies. Problem ``i`` is
+drawn from ``numpy.random.default_rng([seed, i])`` alone, so a sweep gives the same problems,
+and the same rows, whatever the worker count or the backend. Every problem runs once per planner
+variant (the cartesian product of ``[variants]``), so variants compare row by row on the same
+problems.
+
+Rows go to ``OUT/episodes.csv`` as tasks complete, one ``write`` and ``flush`` per task, so a
+killed sweep loses no finished episode; running the same command again skips the finished
+(problem, variant) tasks. An episode that raises becomes an ``error`` row; a worker that dies
+loses only the tasks it was running, which are retried once and then recorded as errors.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ApfMjError
+from .obstacles import Gantry, Sphere
+from .scenario import (
+    Pose,
+    Reader,
+    Scenario,
+    Start,
+    load_scenario,
+    read_toml,
+    resolve_path,
+)
+from .settings import PlannerSettings
+
+__all__ = ["Sweep", "load_sweep", "run_sweep", "read_rows", "TIMING_COLUMNS", "ROW_KEY"]
+
+ROW_KEY = ("episode", "variant", "start_index")
+# Columns that measure the machine, not the episode: they differ between runs of the same row.
+TIMING_COLUMNS = (
+    "planner_step_us_p50",
+    "planner_step_us_p98",
+    "planner_step_us_mean",
+    "planner_step_us_max",
+    "wall_time",
+)
+_MAX_TRIES = 200  # rejection-sampling draws per problem
+
+
+# ---------------------------------------------------------------------------------------------
+# The sweep file
+@dataclass(frozen=True)
+class Range:
+    """Uniform ranges [low, high] for a vector; low == high fixes the value."""
+
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+
+    def draw(self, rng: np.random.Generator) -> np.ndarray:
+        return rng.uniform(self.low, self.high)
+
+
+@dataclass(frozen=True)
+class ObstacleRanges:
+    index: int
+    center: Range | None = None
+    radius: Range | None = None  # sphere radius
+    bore_radius: Range | None = None
+    outer_radius: Range | None = None
+    length: Range | None = None
+    between: Range | None = None  # sphere centre at this fraction from the start to the goal
+    offset: float = 0.0  # [m] ... plus a uniform offset in a cube of this half-width
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep file."""
+
+    name: str
+    path: str | None
+    base: Scenario
+    episodes: int
+    seed: int
+    mode: str
+    start_q: Range | None
+    start_position: Range | None
+    start_euler: Range | None
+    start_ik: bool
+    goal_position: Range | None
+    goal_euler: Range | None
+    obstacles: tuple[ObstacleRanges, ...]
+    variants: tuple[dict, ...]
+    description: str = ""
+    reject_collisions: bool = True
+
+    def variant_label(self, v: int) -> str:
+        return ",".join(f"{k}={_fmt(x)}" for k, x in self.variants[v].items()) or "default"
+
+
+def _fmt(x) -> str:
+    return str(x).lower() if isinstance(x, bool) else str(x)
+
+
+_RANGE_KEYS = {"center", "radius", "bore_radius", "outer_radius", "length", "between"}
+
+
+def _range(r: Reader, d: dict, key: str, prefix: str, n: int, *, angle=False) -> Range | None:
+    lo, hi = f"{key}_low", f"{key}_high"
+    if lo not in d and hi not in d:
+        return None
+    if lo not in d or hi not in d:
+        r.fail(f"{prefix}{lo if lo not in d else hi}", f"both {lo} and {hi}")
+    low = (
+        r.vector(d[lo], f"{prefix}{lo}", n, angle=angle)
+        if n > 1
+        else (r.number(d[lo], f"{prefix}{lo}"),)
+    )
+    high = (
+        r.vector(d[hi], f"{prefix}{hi}", n, angle=angle)
+        if n > 1
+        else (r.number(d[hi], f"{prefix}{hi}"),)
+    )
+    for i, (a, b) in enumerate(zip(low, high)):
+        if a > b:
+            r.fail(f"{prefix}{hi}", f"values >= {lo} (component {i}: {a} > {b})", list(high))
+    return Range(low, high)
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file (a bare name looks in ``scenarios/``)."""
+    p = resolve_path(path)
+    data = read_toml(p)
+    r = Reader(p)
+    top = {
+        "name",
+        "description",
+        "base",
+        "episodes",
+        "seed",
+        "mode",
+        "start",
+        "goal",
+        "obstacles",
+        "variants",
+        "reject_collisions",
+    }
+    r.check_keys(data, top, "", "a sweep file's top level")
+    for key in ("name", "base", "episodes", "seed"):
+        if key not in data:
+            r.fail(key, "a value (it is missing)")
+    if not isinstance(data["name"], str) or not data["name"]:
+        r.fail("name", "a non-empty string", data["name"])
+    if not isinstance(data["base"], str):
+        r.fail("base", "the path of a scenario file (relative to this file) or a shipped name")
+    base_path = (p.parent / data["base"]) if (p.parent / data["base"]).exists() else data["base"]
+    base = load_scenario(base_path)
+    for key in ("episodes", "seed"):
+        v = data[key]
+        if isinstance(v, bool) or not isinstance(v, int) or v < (1 if key == "episodes" else 0):
+            r.fail(key, "a whole number >= " + ("1" if key == "episodes" else "0"), v)
+    mode = data.get("mode", "physics")
+    if mode not in ("physics", "kinematic"):
+        r.fail("mode", "'physics' or 'kinematic'", mode)
+    reject = data.get("reject_collisions", True)
+    if not isinstance(reject, bool):
+        r.fail("reject_collisions", "true or false", reject)
+
+    start = r.table(data, "start", "", required=False) or {}
+    r.check_keys(
+        start,
+        {
+            "q_low",
+            "q_high",
+            "position_low",
+            "position_high",
+            "euler_zyx_low",
+            "euler_zyx_high",
+            "ik",
+        },
+        "start.",
+        "[start]",
+    )
+    start_q = _range(r, start, "q", "start.", 6, angle=True)
+    start_pos = _range(r, start, "position", "start.", 3)
+    start_eul = _range(r, start, "euler_zyx", "start.", 3, angle=True)
+    ik = start.get("ik")
+    if start_q is not None and (start_pos or start_eul):
+        r.fail("start.position_low", "either q ranges or pose ranges, not both")
+    if (start_pos is None) != (start_eul is None):
+        r.fail("start.euler_zyx_low", "position and euler_zyx ranges together")
+    if start_pos is not None and ik != "all":
+        r.fail("start.ik", '"all" (pose starts expand into every IK solution)', ik)
+    if start_pos is None and ik is not None:
+        r.fail("start.ik", "no ik without pose ranges", ik)
+
+    goal = r.table(data, "goal", "", required=False) or {}
+    r.check_keys(
+        goal,
+        {"position_low", "position_high", "euler_zyx_low", "euler_zyx_high"},
+        "goal.",
+        "[goal]",
+    )
+    goal_pos = _range(r, goal, "position", "goal.", 3)
+    goal_eul = _range(r, goal, "euler_zyx", "goal.", 3, angle=True)
+    if (goal_pos is None) != (goal_eul is None):
+        r.fail("goal.euler_zyx_low", "position and euler_zyx ranges together")
+
+    obstacles = []
+    obs_list = data.get("obstacles", [])
+    if not isinstance(obs_list, list):
+        r.fail("obstacles", "an array of tables ([[obstacles]])", obs_list)
+    for j, od in enumerate(obs_list):
+        key = f"obstacles[{j}]"
+        if not isinstance(od, dict):
+            r.fail(key, "a table", od)
+        allowed = {"index", "offset"} | {f"{k}_{e}" for k in _RANGE_KEYS for e in ("low", "high")}
+        r.check_keys(od, allowed, f"{key}.", "an obstacle range table")
+        idx = od.get("index")
+        if isinstance(idx, bool) or not isinstance(idx, int) or not 0 <= idx < len(base.obstacles):
+            r.fail(
+                f"{key}.index",
+                f"the index of one of the base's {len(base.obstacles)} obstacles",
+                idx,
+            )
+        kind = base.obstacles[idx]
+        dims = {
+            "center": 3,
+            "radius": 1,
+            "bore_radius": 1,
+            "outer_radius": 1,
+            "length": 1,
+            "between": 1,
+        }
+        kw = {k: _range(r, od, k, f"{key}.", n) for k, n in dims.items()}
+        valid = (
+            {"center", "radius", "between"}
+            if isinstance(kind, Sphere)
+            else {"center", "bore_radius", "outer_radius", "length"}
+        )
+        for k, v in kw.items():
+            if v is not None and k not in valid:
+                r.fail(
+                    f"{key}.{k}_low", f"one of {sorted(valid)} for a {type(kind).__name__.lower()}"
+                )
+        offset = r.number(od.get("offset", 0.0), f"{key}.offset")
+        if kw["between"] is not None and kw["center"] is not None:
+            r.fail(f"{key}.between_low", "either center ranges or between ranges, not both")
+        obstacles.append(ObstacleRanges(index=idx, offset=offset, **kw))
+
+    variants_d = r.table(data, "variants", "", required=False) or {}
+    names = {f.name for f in PlannerSettings.__dataclass_fields__.values()}
+    r.check_keys(variants_d, names, "variants.", "[variants] (planner settings)")
+    axes = []
+    for k, values in variants_d.items():
+        if not isinstance(values, list) or not values:
+            r.fail(f"variants.{k}", "a non-empty list of values", values)
+        axes.append([(k, v) for v in values])
+    variants = tuple(dict(c) for c in itertools.product(*axes)) if axes else ({},)
+    for i, v in enumerate(variants):
+        try:
+            replace(base.planner, **v)
+        except (TypeError, ValueError) as exc:
+            r.fail(f"variants ({i})", f"valid planner settings ({exc})")
+    return Sweep(
+        name=data["name"],
+        path=str(p),
+        base=base,
+        episodes=data["episodes"],
+        seed=data["seed"],
+        mode=mode,
+        start_q=start_q,
+        start_position=start_pos,
+        start_euler=start_eul,
+        start_ik=start_pos is not None,
+        goal_position=goal_pos,
+        goal_euler=goal_eul,
+        obstacles=tuple(obstacles),
+        variants=variants,
+        description=str(data.get("description", "")),
+        reject_collisions=reject,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Problems
+class _Checker:
+    """Collision checks of configurations against obstacles and the floor (analytic)."""
+
+    def __init__(self, sweep: Sweep):
+        from .kinematics import Kinematics
+        from .robot import ur5_spec
+
+        self.kin = Kinematics(ur5_spec().compile())
+
+    def free(self, q, obstacles) -> bool:
+        from .clearance import min_clearance
+
+        self.kin.update(q)
+        segs = self.kin.capsule_segments()
+        radius = self.kin.capsule_radius
+        floor = np.min(segs[1:, :, 2].min(axis=1) - radius[1:])  # links beyond the shoulder
+        if floor <= 0.0:
+            return False
+        return not obstacles or min_clearance(self.kin, obstacles)[0] > 0.0
+
+    def flange(self, q) -> np.ndarray:
+        self.kin.update(q)
+        return self.kin.flange_pos()
+
+
+def _pose(position, euler) -> Pose:
+    from .rotations import euler_zyx_to_matrix
+
+    t = np.eye(4)
+    t[:3, :3] = euler_zyx_to_matrix(*euler)
+    t[:3, 3] = position
+    return Pose.from_matrix(t)
+
+
+def problem(sweep: Sweep, i: int, checker: _Checker | None = None) -> tuple[Scenario, dict]:
+    """Problem ``i`` of the sweep: its scenario and its drawn parameters (for the CSV)."""
+    from .ik import ik_all
+
+    checker = checker or _Checker(sweep)
+    rng = np.random.default_rng([sweep.seed, i])
+    base = sweep.base
+    tries = 0
+    while True:
+        tries += 1
+        sc = base
+        if sweep.goal_position is not None:
+            goal = _pose(sweep.goal_position.draw(rng), sweep.goal_euler.draw(rng))
+            sc = replace(sc, goal=goal, goal_q=None)
+        if sweep.start_q is not None:
+            sc = replace(sc, start=Start(q=tuple(float(x) for x in sweep.start_q.draw(rng))))
+        elif sweep.start_position is not None:
+            pose = _pose(sweep.start_position.draw(rng), sweep.start_euler.draw(rng))
+            sc = replace(sc, start=Start(pose=pose, ik="all"))
+        obstacles = list(sc.obstacles)
+        for o in sweep.obstacles:
+            obstacles[o.index] = _draw_obstacle(o, obstacles[o.index], sc, checker, rng)
+        sc = replace(sc, obstacles=tuple(obstacles))
+        ok, why = _valid(sc, checker, ik_all)
+        if ok or not sweep.reject_collisions or tries >= _MAX_TRIES:
+            break
+    params = _params(sc)
+    params["draws"] = tries
+    params["problem_note"] = "" if ok else why
+    return sc, params
+
+
+def _draw_obstacle(o: ObstacleRanges, current, sc: Scenario, checker, rng):
+    kw: dict[str, Any] = {}
+    if o.center is not None:
+        kw["center"] = tuple(o.center.draw(rng))
+    if o.between is not None:
+        start = (
+            checker.flange(sc.start_configurations()[0])
+            if sc.start.q
+            else np.asarray(sc.start.pose.position)
+        )
+        goal = np.asarray(sc.goal.position)
+        t = float(o.between.draw(rng)[0])
+        c = start + t * (goal - start) + rng.uniform(-o.offset, o.offset, 3)
+        kw["center"] = tuple(float(x) for x in c)
+    for k in ("radius", "bore_radius", "outer_radius", "length"):
+        rr = getattr(o, k)
+        if rr is not None:
+            kw[k] = float(rr.draw(rng)[0])
+    try:
+        return replace(current, **kw)
+    except ValueError:
+        return current  # an invalid draw (bore >= outer): keep the base's; the next draw differs
+
+
+def _valid(sc: Scenario, checker: _Checker, ik_all) -> tuple[bool, str]:
+    starts = sc.start_configurations() if sc.start.q is not None else ik_all(sc.start.pose.matrix())
+    if len(starts) == 0:
+        return False, "the start pose has no IK solution"
+    if not any(checker.free(q, sc.obstacles) for q in starts):
+        return False, "every start configuration touches an obstacle or the floor"
+    goals = ik_all(sc.goal.matrix()) if sc.goal_q is None else np.array([sc.goal_q])
+    if len(goals) == 0:
+        return False, "the goal pose has no IK solution"
+    if not any(checker.free(q, sc.obstacles) for q in goals):
+        return False, "every goal configuration touches an obstacle or the floor"
+    return True, ""
+
+
+def _params(sc: Scenario) -> dict:
+    p: dict[str, Any] = {}
+    if sc.start.pose is not None:
+        for k, x in zip(("x", "y", "z"), sc.start.pose.position):
+            p[f"start_pose_{k}"] = x
+        for k, x in zip(("w", "x", "y", "z"), sc.start.pose.quat):
+            p[f"start_pose_q{k}"] = x
+    for k, x in zip(("x", "y", "z"), sc.goal.position):
+        p[f"goal_{k}"] = x
+    for k, x in zip(("w", "x", "y", "z"), sc.goal.quat):
+        p[f"goal_q{k}"] = x
+    for j, o in enumerate(sc.obstacles):
+        for k, v in _obstacle_fields(o).items():
+            p[f"obstacle{j}_{k}"] = v
+    return p
+
+
+def _obstacle_fields(o) -> dict:
+    if isinstance(o, Sphere):
+        return {
+            "type": "sphere",
+            "center_x": o.center[0],
+            "center_y": o.center[1],
+            "center_z": o.center[2],
+            "radius": o.radius,
+        }
+    if isinstance(o, Gantry):
+        return {
+            "type": "gantry",
+            "center_x": o.center[0],
+            "center_y": o.center[1],
+            "center_z": o.center[2],
+            "bore_radius": o.bore_radius,
+            "outer_radius": o.outer_radius,
+            "length": o.length,
+        }
+    return {"type": type(o).__name__}
+
+
+# ---------------------------------------------------------------------------------------------
+# Running one task (problem i, variant v): the same code in every backend
+_CACHE: dict[str, Any] = {}
+
+
+def _cached_sweep(path: str) -> tuple[Sweep, _Checker]:
+    if _CACHE.get("path") != path:
+        sweep = load_sweep(path)
+        _CACHE.clear()
+        _CACHE.update(path=path, sweep=sweep, checker=_Checker(sweep), scenes={})
+    return _CACHE["sweep"], _CACHE["checker"]
+
+
+def _scene_for(sc: Scenario):
+    """Compile a scene once per distinct set of obstacles in this process."""
+    from .scene import build_scene
+
+    key = repr((sc.obstacles, sc.simulation))
+    scenes = _CACHE.setdefault("scenes", {})
+    if key not in scenes:
+        if len(scenes) > 64:
+            scenes.clear()
+        scenes[key] = build_scene(sc)
+    return scenes[key]
+
+
+def run_task(path: str, i: int, v: int) -> list[dict]:
+    """All rows of problem ``i`` under variant ``v`` (one per start configuration)."""
+    from .episode import run_episode
+
+    sweep, checker = _cached_sweep(path)
+    base_row = {
+        "episode": i,
+        "variant": v,
+        "variant_label": sweep.variant_label(v),
+        "start_index": 0,
+    }
+    try:
+        sc, params = problem(sweep, i, checker)
+        sc = replace(sc, planner=replace(sc.planner, **sweep.variants[v]))
+        starts = sc.start_configurations() if sc.start.q is not None else None
+        if starts is None:
+            from .ik import ik_all
+
+            starts = ik_all(sc.start.pose.matrix())
+        scene = _scene_for(sc)
+    except Exception as exc:  # noqa: BLE001 - a failed problem is a row, never a crash
+        return [{**base_row, "outcome": "error", "reason": f"{type(exc).__name__}: {exc}"}]
+    if len(starts) == 0:
+        return [
+            {
+                **base_row,
+                **params,
+                "outcome": "unreachable",
+                "reason": "the start pose has no IK solution",
+            }
+        ]
+    rows = []
+    for k, q0 in enumerate(starts):
+        row = {
+            **base_row,
+            "start_index": k,
+            **params,
+            **{f"start_q{j + 1}": float(x) for j, x in enumerate(q0)},
+        }
+        try:
+            result, _ = run_episode(sc, q0, start_index=k, mode=sweep.mode, scene=scene)
+            row.update(_flatten(result.to_dict()))
+        except Exception as exc:  # noqa: BLE001
+            row.update(outcome="error", reason=f"{type(exc).__name__}: {exc}")
+        rows.append(row)
+    return rows
+
+
+def _flatten(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        if k in ("start_q", "scenario", "start_index", "mode"):
+            continue
+        if k == "final_q":
+            out.update({f"final_q{j + 1}": x for j, x in enumerate(v)})
+        elif isinstance(v, dict):
+            out.update({f"{k}_{kk}": vv for kk, vv in v.items()})
+        else:
+            out[k] = v
+    return out
+
+
+def columns(sweep: Sweep) -> list[str]:
+    """The CSV header: keys, parameters, metrics (fixed by the sweep, whatever the rows)."""
+    sc, params = problem(sweep, 0)
+    cols = ["episode", "variant", "variant_label", "start_index"]
+    cols += list(params) + [f"start_q{j}" for j in range(1, 7)]
+    cols += [
+        "outcome",
+        "reason",
+        "steps",
+        "sim_time",
+        "final_position_error",
+        "final_orientation_error",
+        "contacts",
+        "contact_steps",
+        "first_contact_time",
+        "floor_contacts",
+        "min_clearance",
+        "min_clearance_link",
+        "max_tracking_error",
+        "local_minima",
+        "escapes",
+        "path_length",
+        "planner_step_us_p50",
+        "planner_step_us_p98",
+        "planner_step_us_mean",
+        "planner_step_us_max",
+        "wall_time",
+    ]
+    cols += [f"final_q{j}" for j in range(1, 7)]
+    return cols
+
+
+# ---------------------------------------------------------------------------------------------
+# Results file
+def read_rows(csv_path: str | Path) -> list[dict]:
+    """Rows of an episodes.csv, as strings; a torn last line (a kill mid-write) is dropped."""
+    p = Path(csv_path)
+    if not p.exists():
+        return []
+    text = p.read_text()
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    return list(csv.DictReader(io.StringIO(text)))
+
+
+def _open_results(csv_path: Path, cols: list[str]) -> tuple[Any, set]:
+    done: set = set()
+    if csv_path.exists() and csv_path.stat().st_size > 0:
+        text = csv_path.read_text()
+        if not text.endswith("\n"):  # torn by a kill: cut back to the last whole row
+            with open(csv_path, "r+") as fh:
+                fh.truncate(text.rfind("\n") + 1)
+        header = next(csv.reader(io.StringIO(text)))
+        if header != cols:
+            raise ApfMjError(
+                f"{csv_path}: its header does not match this sweep's columns; use another --out "
+                "or delete the file"
+            )
+        for row in read_rows(csv_path):
+            done.add((int(row["episode"]), int(row["variant"])))
+        fh = open(csv_path, "a", newline="")
+    else:
+        csv_path.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(csv_path, "w", newline="")
+        csv.writer(fh).writerow(cols)
+        fh.flush()
+    return fh, done
+
+
+def _format_rows(rows: list[dict], cols: list[str]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore", lineterminator="\n")
+    for row in rows:
+        w.writerow({k: _cell(row.get(k)) for k in cols})
+    return buf.getvalue()
+
+
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ""
+    if isinstance(v, bool):
+        return str(v).lower()
+    return str(v)
+
+
+# ---------------------------------------------------------------------------------------------
+# Backends
+def _process_backend(path: str, tasks: list, workers: int):
+    """Yield (task, rows) as they complete, on a local process pool.
+
+    When a worker dies the pool breaks and every task in flight fails with it. Those suspects
+    are then run one by one, each in a process of its own, so only the task that kills its
+    worker is lost (as an error row); the rest go on in a new pool.
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    from collections import deque
+
+    ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+    pending = deque(tasks)
+    while pending:
+        suspects = []
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures: dict = {}
+            while pending or futures:
+                while pending and not suspects and len(futures) < 2 * workers:
+                    t = pending.popleft()
+                    futures[pool.submit(run_task, path, *t)] = t
+                done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+                for f in done:
+                    t = futures.pop(f)
+                    try:
+                        yield t, f.result()
+                    except cf.process.BrokenProcessPool:
+                        suspects.append(t)
+                if suspects and not futures:
+                    break
+        for t in suspects:
+            with cf.ProcessPoolExecutor(max_workers=1, mp_context=ctx) as alone:
+                try:
+                    rows = alone.submit(run_task, path, *t).result()
+                except cf.process.BrokenProcessPool:
+                    rows = [
+                        {
+                            "episode": t[0],
+                            "variant": t[1],
+                            "start_index": 0,
+                            "outcome": "error",
+                            "reason": "the worker process died",
+                        }
+                    ]
+            yield t, rows
+
+
+def _ray_backend(path: str, tasks: list, workers: int, address: str | None):
+    try:
+        import ray
+    except ImportError:
+        raise ApfMjError("the Ray backend needs Ray: pip install 'apf-mj[ray]'") from None
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        remote = ray.remote(max_retries=1)(run_task)
+        in_flight = {}
+        queue = iter(tasks)
+        for t in itertools.islice(queue, 4 * workers):
+            in_flight[remote.remote(path, *t)] = t
+        while in_flight:
+            done, _ = ray.wait(list(in_flight), num_returns=1)
+            for ref in done:
+                t = in_flight.pop(ref)
+                try:
+                    rows = ray.get(ref)
+                except Exception as exc:  # noqa: BLE001 - a lost task is an error row
+                    rows = [
+                        {
+                            "episode": t[0],
+                            "variant": t[1],
+                            "start_index": 0,
+                            "outcome": "error",
+                            "reason": f"{type(exc).__name__}: {exc}",
+                        }
+                    ]
+                yield t, rows
+                nxt = next(queue, None)
+                if nxt is not None:
+                    in_flight[remote.remote(path, *nxt)] = nxt
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_sweep(
+    path: str | Path,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    episodes: int | None = None,
+    backend: str = "process",
+    address: str | None = None,
+    progress: bool = True,
+) -> dict:
+    """Run (or resume) a sweep; returns {"tasks", "new", "skipped", "wall_time", "csv"}."""
+    sweep = load_sweep(path)
+    spath = str(Path(sweep.path).resolve())
+    n = sweep.episodes if episodes is None else episodes
+    if n < 1:
+        raise ApfMjError(f"--episodes: expected a whole number >= 1, got {n}")
+    workers = workers or os.cpu_count() or 1
+    out = Path(out)
+    csv_path = out / "episodes.csv"
+    cols = columns(sweep)
+    fh, done = _open_results(csv_path, cols)
+    (out / "sweep.json").write_text(
+        json.dumps(
+            {
+                "sweep": spath,
+                "name": sweep.name,
+                "episodes": n,
+                "seed": sweep.seed,
+                "mode": sweep.mode,
+                "variants": [sweep.variant_label(v) for v in range(len(sweep.variants))],
+            },
+            indent=2,
+        )
+    )
+    tasks = [(i, v) for i in range(n) for v in range(len(sweep.variants)) if (i, v) not in done]
+    skipped = n * len(sweep.variants) - len(tasks)
+    t0 = time.perf_counter()
+    bar = _bar(len(tasks), progress)
+    ok = total = 0
+    try:
+        if backend == "process":
+            results = (
+                _process_backend(spath, tasks, workers)
+                if workers > 1
+                else ((t, run_task(spath, *t)) for t in tasks)
+            )
+        elif backend == "ray":
+            results = _ray_backend(spath, tasks, workers, address)
+        else:
+            raise ApfMjError(f"--backend: expected 'process' or 'ray', got {backend!r}")
+        for _t, rows in results:
+            fh.write(_format_rows(rows, cols))
+            fh.flush()
+            total += len(rows)
+            ok += sum(r.get("outcome") == "reached" for r in rows)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(success=f"{ok / max(total, 1):.1%}")
+    finally:
+        fh.close()
+        if bar is not None:
+            bar.close()
+    return {
+        "tasks": len(tasks),
+        "new_rows": total,
+        "skipped": skipped,
+        "wall_time": time.perf_counter() - t0,
+        "csv": str(csv_path),
+    }
+
+
+def _bar(total: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc="episodes", unit="ep", file=sys.stderr, smoothing=0.05)
+
+
+def replay(path: str | Path, episode: int, variant: int, start_index: int = 0):
+    """Run one row of a sweep again, recorded: (scene, scenario, result, trajectory)."""
+    from .episode import run_episode
+    from .ik import ik_all
+    from .scene import build_scene
+
+    sweep = load_sweep(path)
+    sc, _ = problem(sweep, episode)
+    sc = replace(sc, planner=replace(sc.planner, **sweep.variants[variant]))
+    starts = sc.start_configurations() if sc.start.q is not None else ik_all(sc.start.pose.matrix())
+    scene = build_scene(sc)
+    result, traj = run_episode(
+        sc, starts[start_index], start_index=start_index, mode=sweep.mode, scene=scene, record=True
+    )
+    return scene, sc, result, traj

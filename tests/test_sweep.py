@@ -1,0 +1,264 @@
+"""Sweeps: validated files, reproducible problems, identical rows across worker counts and
+backends, resume after a real kill, error rows, and the statistics."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from apf_mj.errors import ScenarioError
+from apf_mj.report import summarize, wilson_interval, write_report
+from apf_mj.scenario import SCENARIO_DIR
+from apf_mj.sweep import ROW_KEY, TIMING_COLUMNS, load_sweep, problem, read_rows, run_sweep
+
+SWEEP = f"""
+name = "t"
+base = "{SCENARIO_DIR / "paper_sphere.toml"}"
+episodes = 6
+seed = 3
+mode = "kinematic"
+
+[start]
+q_low = ["-pi/1.7 - 0.2", "-pi/3 - 0.1", "pi/4 - 0.1", 0.4, 0.7, 0.0]
+q_high = ["-pi/1.7 + 0.2", "-pi/3 + 0.1", "pi/4 + 0.1", 0.6, 0.9, 0.3]
+
+[[obstacles]]
+index = 0
+between_low = 0.3
+between_high = 0.7
+offset = 0.05
+radius_low = 0.1
+radius_high = 0.25
+
+[variants]
+escape = [true, false]
+max_steps = [250]
+"""
+
+
+@pytest.fixture
+def sweep_file(tmp_path):
+    p = tmp_path / "t.toml"
+    p.write_text(SWEEP)
+    return p
+
+
+def _key(r):
+    return tuple(int(r[k]) for k in ROW_KEY)
+
+
+def _stable(rows):
+    return {_key(r): {k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows}
+
+
+def test_shipped_sweeps_load():
+    for name in ("sweep_gantry", "sweep_sphere", "sweep_ik_branches"):
+        s = load_sweep(name)
+        assert s.episodes >= 200 and len(s.variants) >= 2
+
+
+@pytest.mark.parametrize(
+    "edit, key",
+    [
+        (lambda t: t.replace("seed = 3", "seed = -1"), "seed"),
+        (
+            lambda t: t.replace("radius_high = 0.25", "radius_high = 0.05"),
+            "obstacles[0].radius_high",
+        ),
+        (lambda t: t.replace("max_steps = [250]", "max_stepz = [250]"), "variants.max_stepz"),
+        (lambda t: t.replace("index = 0", "index = 3"), "obstacles[0].index"),
+        (lambda t: t.replace('mode = "kinematic"', 'mode = "fast"'), "mode"),
+        (lambda t: t.replace("q_high", "q_hi"), "start.q_hi"),
+        (lambda t: t.replace("[true, false]", "[true, 3]"), "variants (1)"),
+        (lambda t: t.replace("episodes = 6", ""), "episodes"),
+    ],
+)
+def test_bad_sweep_files(tmp_path, edit, key):
+    p = tmp_path / "bad.toml"
+    p.write_text(edit(SWEEP))
+    with pytest.raises(ScenarioError) as info:
+        load_sweep(p)
+    assert f"'{key}'" in str(info.value) and str(p) in str(info.value)
+
+
+def test_problems_depend_on_seed_and_index_only(sweep_file):
+    s = load_sweep(sweep_file)
+    a, pa = problem(s, 4)
+    b, pb = problem(load_sweep(sweep_file), 4)
+    assert pa == pb and a.start == b.start and a.obstacles == b.obstacles
+    c, _ = problem(s, 5)
+    assert c.obstacles != a.obstacles
+
+
+def test_rows_identical_across_worker_counts(tmp_path, sweep_file):
+    one = run_sweep(sweep_file, tmp_path / "w1", workers=1, progress=False)
+    two = run_sweep(sweep_file, tmp_path / "w2", workers=2, progress=False)
+    assert one["new_rows"] == two["new_rows"] == 12
+    r1, r2 = (
+        read_rows(tmp_path / "w1" / "episodes.csv"),
+        read_rows(tmp_path / "w2" / "episodes.csv"),
+    )
+    assert _stable(r1) == _stable(r2)
+    # --episodes: episode i is the same problem whatever the count.
+    run_sweep(sweep_file, tmp_path / "w3", workers=1, episodes=3, progress=False)
+    r3 = _stable(read_rows(tmp_path / "w3" / "episodes.csv"))
+    assert all(r3[k] == _stable(r1)[k] for k in r3) and len(r3) == 6
+
+
+def test_ray_rows_equal_the_process_pool(tmp_path, sweep_file):
+    pytest.importorskip("ray")
+    run_sweep(sweep_file, tmp_path / "p", workers=2, episodes=3, progress=False)
+    run_sweep(sweep_file, tmp_path / "r", workers=2, episodes=3, backend="ray", progress=False)
+    rp = _stable(read_rows(tmp_path / "p" / "episodes.csv"))
+    rr = _stable(read_rows(tmp_path / "r" / "episodes.csv"))
+    assert rp == rr and len(rp) == 6
+
+
+def test_resume_after_kill_loses_and_duplicates_nothing(tmp_path):
+    """A real SIGKILL to the sweep's process group mid-run, then the same command again."""
+    p = tmp_path / "k.toml"
+    p.write_text(SWEEP.replace("episodes = 6", "episodes = 16"))
+    out = tmp_path / "out"
+    cmd = [
+        sys.executable,
+        "-m",
+        "apf_mj",
+        "sweep",
+        str(p),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--quiet",
+    ]
+    proc = subprocess.Popen(
+        cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    csv_path = out / "episodes.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if len(read_rows(csv_path)) >= 6:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    before = read_rows(csv_path)
+    assert 6 <= len(before) < 32, "the kill came too late to test resuming"
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    after = read_rows(csv_path)
+    keys = [_key(x) for x in after]
+    assert len(keys) == len(set(keys)) == 32  # nothing duplicated, nothing missing
+    stable_after = _stable(after)
+    for k, row in _stable(before).items():  # what was there before the kill is kept as it was
+        assert stable_after[k] == row
+    assert f"{32 - len(before)} episodes" in r.stdout or "tasks" in r.stdout
+
+
+def test_an_episode_that_raises_is_an_error_row(tmp_path, sweep_file, monkeypatch):
+    import apf_mj.episode as episode
+
+    real = episode.run_episode
+
+    def flaky(sc, q0=None, **kw):
+        if (
+            abs(sc.obstacles[0].radius - problem(load_sweep(sweep_file), 2)[0].obstacles[0].radius)
+            < 1e-12
+        ):
+            raise RuntimeError("boom")
+        return real(sc, q0, **kw)
+
+    monkeypatch.setattr(episode, "run_episode", flaky)
+    run_sweep(sweep_file, tmp_path / "e", workers=1, progress=False)
+    rows = read_rows(tmp_path / "e" / "episodes.csv")
+    errors = [r for r in rows if r["outcome"] == "error"]
+    assert len(rows) == 12 and len(errors) == 2
+    assert all(r["episode"] == "2" and "boom" in r["reason"] for r in errors)
+
+
+def test_wilson_interval():
+    lo, hi = wilson_interval(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-4) and hi == pytest.approx(0.9433, abs=1e-4)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+    lo, hi = wilson_interval(0, 50)
+    assert lo == 0.0 and 0 < hi < 0.1
+
+
+def test_summary_flags_a_success_with_a_contact():
+    rows = [
+        {
+            "episode": str(i),
+            "variant": "0",
+            "variant_label": "v",
+            "start_index": "0",
+            "outcome": "reached",
+            "contacts": "1" if i == 3 else "0",
+            "min_clearance": "0.01",
+            "steps": "100",
+            "path_length": "1.0",
+            "escapes": "0",
+            "local_minima": "0",
+            "planner_step_us_p50": "100",
+            "planner_step_us_p98": "200",
+        }
+        for i in range(5)
+    ] + [
+        {
+            "episode": "9",
+            "variant": "0",
+            "variant_label": "v",
+            "start_index": "0",
+            "outcome": "start_in_collision",
+            "contacts": "0",
+        }
+    ]
+    s = summarize(rows)["v"]
+    assert s["valid"] == 5 and s["success"] == 5 and s["collision"] == 1
+    assert s["success_with_contact"] == 1 and s["success_with_contact_episodes"] == [(3, 0)]
+    assert s["outcomes"]["start_in_collision"] == 1
+
+
+def test_report_files(tmp_path, sweep_file):
+    run_sweep(sweep_file, tmp_path / "r", workers=1, episodes=2, progress=False)
+    summary = write_report(tmp_path / "r")
+    assert set(summary) == {"escape=true,max_steps=250", "escape=false,max_steps=250"}
+    text = (tmp_path / "r" / "report.md").read_text()
+    assert "success rate [95 % CI]" in text and "escape=false" in text
+    for name in (
+        "summary.json",
+        "success_by_variant.png",
+        "clearance_histogram.png",
+        "outcomes.png",
+    ):
+        assert (Path(tmp_path / "r") / name).exists()
+    assert np.isfinite(summary["escape=true,max_steps=250"]["success_rate"])
+
+
+def test_a_dying_worker_loses_only_its_own_task(tmp_path, sweep_file, monkeypatch):
+    """A worker process that dies (os._exit) on problem 2: the pool is rebuilt, the other tasks
+    finish, and only problem 2's tasks end as error rows."""
+    import apf_mj.sweep as sweep_mod
+
+    monkeypatch.setattr(sweep_mod, "run_task", _dying_run_task)
+    run_sweep(sweep_file, tmp_path / "d", workers=2, progress=False)
+    rows = read_rows(tmp_path / "d" / "episodes.csv")
+    keys = [_key(r) for r in rows]
+    assert len(keys) == len(set(keys)) == 12
+    dead = [r for r in rows if r["outcome"] == "error"]
+    assert {r["episode"] for r in dead} == {"2"} and len(dead) == 2
+    assert all("died" in r["reason"] for r in dead)
+
+
+def _dying_run_task(path, i, v):
+    """run_task, except that problem 2 kills its worker process (module level: picklable)."""
+    if i == 2:
+        os._exit(3)
+    return _REAL_RUN_TASK(path, i, v)
+
+
+from apf_mj.sweep import run_task as _REAL_RUN_TASK  # noqa: E402
