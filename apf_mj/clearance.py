@@ -57,43 +57,94 @@ class CapsuleSamples:
 
 
 class ClearanceMonitor:
-    """The exact minimum link-obstacle clearance over many configurations.
+    """The exact minimum link-obstacle clearance over an episode's configurations.
 
-    Call :meth:`update` after each ``kin.update``; :attr:`minimum` holds the smallest exact
-    surface-to-surface clearance [m] seen, :attr:`capsule` and :attr:`obstacle` where it was.
+    Call :meth:`update` with each configuration q [rad]; it returns that configuration's
+    sampled clearance at once and stores, per capsule, a lower bound of its exact clearance (the
+    sampled minimum minus half a sample spacing: the distance is 1-Lipschitz along the axis).
+    :attr:`minimum` then evaluates exact capsule distances lazily, in increasing order of those
+    bounds, and stops when the next bound exceeds the best exact value: the exact minimum over
+    every configuration seen, for a handful of exact evaluations.
     """
 
     def __init__(self, kin: Kinematics, obstacles, spacing: float = 0.02):
         self.kin = kin
         self.obstacles = tuple(obstacles)
         self.samples = CapsuleSamples(kin, spacing)
+        self._fast = None
+        if self.obstacles:
+            try:
+                from .fast_planner import SampledClearance
+
+                self._fast = SampledClearance(kin, self.samples, self.obstacles)
+            except (ImportError, TypeError):  # no numba, or an obstacle the kernel lacks
+                self._fast = None
         self.reset()
 
     def reset(self) -> None:
-        self.minimum = np.inf
-        self.capsule = ""
-        self.obstacle = -1
+        self._qs: list[np.ndarray] = []
+        self._bounds: list[np.ndarray] = []
+        self._result = None
 
-    def update(self) -> float:
-        """Account for the current kinematics; returns this configuration's sampled clearance."""
+    def per_capsule(self, q) -> np.ndarray:
+        """Sampled clearance [m] of each capsule to each obstacle at q, shape (ncap, nobs)."""
+        if self._fast is not None:
+            return self._fast(q)
+        self.kin.update(q)
+        pts = self.samples.points()
+        s = self.samples
+        return np.stack(
+            [np.minimum.reduceat(o.distance(pts) - s.radius, s.starts) for o in self.obstacles],
+            axis=1,
+        )
+
+    def update(self, q) -> float:
+        """Account for configuration q [rad]; returns its sampled minimum clearance [m]."""
         if not self.obstacles:
             return np.inf
-        pts = self.samples.points()
-        current = np.inf
-        s = self.samples
-        for j, obstacle in enumerate(self.obstacles):
-            clear = obstacle.distance(pts) - s.radius
-            per_cap = np.minimum.reduceat(clear, s.starts)
-            current = min(current, float(per_cap.min()))
-            bound = per_cap - s.half_spacing
-            for i in np.flatnonzero(bound < self.minimum):
-                p0, p1 = self.kin.capsule_segments()[i]
-                exact = obstacle.capsule_distance(p0, p1, self.kin.capsule_radius[i])
-                if exact < self.minimum:
-                    self.minimum = exact
-                    self.capsule = self.kin.capsule_names[i]
-                    self.obstacle = j
-        return current
+        per_cap = self.per_capsule(q)
+        self._qs.append(np.array(q, dtype=float))
+        self._bounds.append(per_cap - self.samples.half_spacing[:, None])
+        self._result = None
+        return float(per_cap.min())
+
+    def _exact(self) -> tuple[float, str, int]:
+        if self._result is None:
+            best, cap, obs = np.inf, "", -1
+            if self._bounds:
+                bounds = np.stack(self._bounds)  # (T, ncap, nobs)
+                flat = bounds.ravel()
+                for idx in np.argsort(flat, kind="stable"):
+                    if flat[idx] >= best:
+                        break
+                    t, i, j = np.unravel_index(idx, bounds.shape)
+                    self.kin.update(self._qs[t])
+                    p0, p1 = self.kin.capsule_segments()[i]
+                    r = self.kin.capsule_radius[i]
+                    d = (
+                        self._fast.exact(p0, p1, r, j)
+                        if self._fast is not None
+                        else self.obstacles[j].capsule_distance(p0, p1, r)
+                    )
+                    if d < best:
+                        best, cap, obs = d, self.kin.capsule_names[i], int(j)
+            self._result = (float(best), cap, obs)
+        return self._result
+
+    @property
+    def minimum(self) -> float:
+        """The exact minimum clearance [m] over every configuration seen (inf: none)."""
+        return self._exact()[0]
+
+    @property
+    def capsule(self) -> str:
+        """The capsule where :attr:`minimum` was found."""
+        return self._exact()[1]
+
+    @property
+    def obstacle(self) -> int:
+        """The obstacle index where :attr:`minimum` was found."""
+        return self._exact()[2]
 
 
 def capsule_clearances(kin: Kinematics, obstacles) -> np.ndarray:

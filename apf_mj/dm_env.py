@@ -30,7 +30,7 @@ except ImportError as exc:  # pragma: no cover - exercised where dm-control is m
 
 from .clearance import ClearanceMonitor
 from .kinematics import Kinematics
-from .planner import APFPlanner
+from .planners import make_planner
 from .rotations import quat_angle
 from .scenario import Scenario, load_scenario
 from .scene import build_scene
@@ -79,7 +79,7 @@ class ApfTask(suite_base.Task):
 
     def get_observation(self, physics):
         pos, quat = self._measure(physics)
-        clear = self._monitor.update()
+        clear = self._monitor.update(physics.data.qpos[self._adr])
         goal = self.scenario.goal
         return {
             "qpos": physics.data.qpos[self._adr].copy(),
@@ -119,7 +119,7 @@ class APFPolicy:
 
     def __init__(self, env: control.Environment):
         task = env.task
-        self._planner = APFPlanner(
+        self._planner = make_planner(
             env.physics.model.ptr,
             task.scenario.obstacles,
             task.scenario.goal,

@@ -23,7 +23,7 @@ import numpy as np
 
 from .clearance import ClearanceMonitor, min_clearance
 from .kinematics import Kinematics
-from .planner import APFPlanner
+from .planners import make_planner
 from .rotations import quat_angle
 from .scenario import Scenario
 from .scene import Scene, build_scene
@@ -146,7 +146,8 @@ def _timing(samples_ns: list) -> dict:
 
 
 def _warnings(data: mujoco.MjData) -> int:
-    return int(sum(int(w.number) for w in data.warning))
+    # Vectorised: iterating over data.warning in Python costs ~90 us.
+    return int(data.warning.number.sum())
 
 
 def run_episode(
@@ -230,8 +231,8 @@ def run_episode(
             final_q=data.qpos[adr].tolist(),
         ), traj
 
-    def sense(target) -> bool:
-        """Read contacts and the measured state after a forward/step; True when diverged."""
+    def sense(target) -> None:
+        """Read the contact sensors after a forward or a physics step."""
         n = scene.obstacle_contacts(data)
         if n:
             st["contacts"] += n
@@ -239,12 +240,16 @@ def run_episode(
             if st["first"] is None:
                 st["first"] = float(data.time)
         st["floor"] += scene.floor_contacts(data)
-        return not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)))
+
+    def diverged() -> bool:
+        # MuJoCo's own checks (mj_checkPos/Vel/Acc) turn NaN or runaway states into warnings;
+        # the state itself is checked only in kinematic mode, where nothing steps.
+        return _warnings(data) > warn0 or (mode != "physics" and not np.isfinite(data.qpos).all())
 
     def observe(target) -> bool:
         q = data.qpos[adr]
         kin.update(q)
-        clear = monitor.update()
+        clear = monitor.update(q)
         st["track"] = max(st["track"], float(np.abs(target - q).max()))
         flange = kin.flange_pos()
         if st["last_flange"] is not None:
@@ -276,7 +281,7 @@ def run_episode(
     if goal_fault is not None:
         return result(*goal_fault, 0)
 
-    planner = APFPlanner(model, scenario.obstacles, scenario.goal, ps)
+    planner = make_planner(model, scenario.obstacles, scenario.goal, ps)
     planner.reset(q0)
     timings: list[int] = []
     substeps = sim.substeps
@@ -305,20 +310,17 @@ def run_episode(
             )
             break
         target = info.q
-        diverged = False
         if mode == "physics":
             data.ctrl[:] = target
             for _ in range(substeps):
                 mujoco.mj_step(model, data)
-                if sense(target):
-                    diverged = True
-                    break
+                sense(target)
         else:
             data.qpos[adr] = target
             data.time += sim.control_period
             mujoco.mj_forward(model, data)
-            diverged = sense(target)
-        if diverged or _warnings(data) > warn0:
+            sense(target)
+        if diverged():
             outcome, reason = "diverged", "simulation diverged (NaN state or MuJoCo warning)"
             break
         if not observe(target):

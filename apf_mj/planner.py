@@ -59,7 +59,7 @@ import numpy as np
 
 from .attraction import attraction
 from .clearance import CapsuleSamples
-from .fields import make_field
+from .fields import MIN_CLEARANCE, make_field
 from .kinematics import Kinematics
 from .obstacles import Floor
 from .rotations import quat_angle
@@ -67,6 +67,8 @@ from .scenario import Pose
 from .settings import PlannerSettings
 
 __all__ = ["APFPlanner", "StepInfo"]
+
+_TIE = 1e-9  # [m] samples this close to a link's nearest one count as tied
 
 
 @dataclass
@@ -153,7 +155,11 @@ class APFPlanner:
             if fi < self._n_obstacles:
                 min_clear = min(min_clear, float(clear.min()))
             per_link = np.append(clear, np.inf)[smp.link_index]  # (6, width)
-            j = np.argmin(per_link, axis=1)
+            # The first sample within _TIE of the link's minimum: samples along a capsule
+            # parallel to a surface tie, and a tolerance keeps the choice from hanging on
+            # rounding (FastAPFPlanner breaks ties the same way).
+            low = per_link.min(axis=1)
+            j = np.argmax(per_link <= (low + _TIE)[:, None], axis=1)
             best = per_link[self._links - 1, j]
             crit = (best < self._influence[fi]) & self._field_links[fi]
             if not np.any(crit):
@@ -214,17 +220,13 @@ class APFPlanner:
         alpha_rep = np.zeros(6)
         f_rep_sum = np.zeros(3)
         if len(links):
-            forces = np.empty((len(links), 3))
-            for fi, field in enumerate(self.fields):
-                m = fidx == fi
-                if np.any(m):
-                    forces[m] = field.force(points[m], clear[m], radius[m], s.k_rep)
-            if s.repulsion_profile == "continuous":
-                rho0 = np.asarray(self._influence)[fidx]
-                forces *= (1.0 - np.clip(clear, 0.0, None) / rho0)[:, None]
+            forces = self.repulsive_forces(points, clear, radius, fidx)
             jac = kin.linear_jacobians(points, links)  # (k, 3, 6)
             t_rep = np.einsum("kij,ki->j", jac, forces)
-            alpha_rep = (np.abs(jac).sum(axis=1) / np.maximum(clear, 1e-3)[:, None]).sum(axis=0)
+            if s.paper_weights:
+                alpha_rep = (np.abs(jac).sum(axis=1) / np.maximum(clear, 1e-3)[:, None]).sum(0)
+            else:
+                alpha_rep = np.ones(6)
             f_rep_sum = forces.sum(axis=0)
 
         scale = min(
@@ -282,6 +284,25 @@ class APFPlanner:
             escape_started=started,
             trapped=trapped,
         )
+
+    def repulsive_forces(self, points, clear, radius, fidx) -> np.ndarray:
+        """Forces [world] at critical points (k, 3) from their fields, with the profile applied
+        (Eq. 12 and its variants: see ``repulsion_profile``)."""
+        s = self.settings
+        forces = np.empty((len(points), 3))
+        gain = 1.0 if s.repulsion_profile == "firas" else s.k_rep
+        for fi, field in enumerate(self.fields):
+            m = fidx == fi
+            if np.any(m):
+                forces[m] = field.force(points[m], clear[m], radius[m], gain)
+        rho0 = np.asarray(self._influence)[fidx]
+        if s.repulsion_profile == "continuous":
+            forces *= (1.0 - np.clip(clear, 0.0, None) / rho0)[:, None]
+        elif s.repulsion_profile == "firas":
+            # eta (1/rho - 1/rho_0) / rho^2 along the field's direction (|F| was 1/rho)
+            rho = np.maximum(clear, MIN_CLEARANCE)
+            forces *= (s.k_firas * (1.0 / rho - 1.0 / rho0) / rho)[:, None]
+        return forces
 
     # -------------------------------------------------------------------------------------
     def _trapped(self) -> bool:

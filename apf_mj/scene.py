@@ -47,13 +47,21 @@ class Scene:
     contact_sensors: tuple[str, ...]  # one per obstacle, in the scenario's order
     floor_sensor: str
 
+    def __post_init__(self):
+        m = self.model
+        # sensordata addresses of the "found" counts: read as one array every physics step
+        self._contact_adr = np.array(
+            [m.sensor_adr[m.sensor(s).id] for s in self.contact_sensors], dtype=int
+        )
+        self._floor_adr = int(m.sensor_adr[m.sensor(self.floor_sensor).id])
+
     def obstacle_contacts(self, data: mujoco.MjData) -> int:
         """Robot-obstacle contacts MuJoCo found in ``data`` (after a forward or a step)."""
-        return int(sum(data.sensor(s).data[0] for s in self.contact_sensors))
+        return int(data.sensordata[self._contact_adr].sum())
 
     def floor_contacts(self, data: mujoco.MjData) -> int:
         """Robot-floor contacts MuJoCo found in ``data``."""
-        return int(data.sensor(self.floor_sensor).data[0])
+        return int(data.sensordata[self._floor_adr])
 
     def to_xml(self) -> str:
         """The composed scene as MJCF text (meshes inline), for MuJoCo's own viewer."""

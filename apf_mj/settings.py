@@ -13,12 +13,17 @@ from dataclasses import asdict, dataclass, fields
 __all__ = ["FIELD_VARIANTS", "REPULSION_PROFILES", "PlannerSettings", "SimulationSettings"]
 
 FIELD_VARIANTS = ("radial", "literal")
-REPULSION_PROFILES = ("continuous", "paper")
+REPULSION_PROFILES = ("continuous", "paper", "firas")
+ALGORITHMS = ("apf", "apf-khatib", "mink")
+IMPLEMENTATIONS = ("fast", "reference")
 
 
 @dataclass(frozen=True)
 class PlannerSettings:
     """Settings of the APF planner (Section 2.2). Units in brackets."""
+
+    algorithm: str = "apf"  # "apf" (the paper's), "apf-khatib" (classic APF), "mink" (diff. IK)
+    implementation: str = "fast"  # "fast" (numba-compiled step) or "reference" (numpy)
 
     k_att_position: float = 1.0  # k_att,p of Eq. (8) [1/m of force per m]
     k_att_orientation: float = 0.5  # k_att,o of Eq. (9)
@@ -32,8 +37,11 @@ class PlannerSettings:
     repulsion_fade_angle: float = 0.3  # [rad] a_f
     sample_spacing: float = 0.025  # [m] between samples along each capsule axis (>= 2 each)
     # "continuous": the fields' forces times (1 - |dX| / influence_distance), so they vanish at
-    # the influence boundary; "paper": k_rep/|dX| as printed, which jumps there.
+    # the influence boundary; "paper": k_rep/|dX| as printed, which jumps there; "firas":
+    # Khatib's eta (1/|dX| - 1/rho_0) / |dX|^2 with eta = k_firas (the apf-khatib baseline).
     repulsion_profile: str = "continuous"
+    paper_weights: bool = True  # alpha_rep of Eq. (15); false: alpha_rep = 1
+    k_firas: float = 5e-6  # eta of the FIRAS profile
     gantry_field: str = "radial"  # "radial" (symmetric) or "literal" (Eqs. (20), (24) as printed)
     position_tolerance: float = 0.005  # [m]
     orientation_tolerance: float = 0.02  # [rad]
@@ -45,6 +53,11 @@ class PlannerSettings:
     escape_steps: int = 60  # [steps] how long the escape force acts once triggered
     escape_gain: float = 1.0  # escape force magnitude relative to |F_att|
     max_escapes: int = 10
+    # mink baseline: FrameTask gains and the collision-avoidance limit (see mink_planner.py)
+    mink_position_cost: float = 1.0
+    mink_orientation_cost: float = 0.5
+    mink_min_distance: float = 0.01  # [m] minimum_distance_from_collisions
+    mink_detection_distance: float = 0.1  # [m] collision_detection_distance
     avoid_floor: bool = True  # repel links 2-6 from the floor plane z = 0 too ...
     floor_influence_distance: float = 0.03  # [m] ... within this clearance
 
@@ -67,6 +80,11 @@ class PlannerSettings:
                 f"repulsion_profile: expected one of {list(REPULSION_PROFILES)}, "
                 f"got {self.repulsion_profile!r}"
             )
+        for name, choices in (("algorithm", ALGORITHMS), ("implementation", IMPLEMENTATIONS)):
+            if getattr(self, name) not in choices:
+                raise ValueError(
+                    f"{name}: expected one of {list(choices)}, got {getattr(self, name)!r}"
+                )
         if self.gantry_field not in FIELD_VARIANTS:
             raise ValueError(
                 f"gantry_field: expected one of {list(FIELD_VARIANTS)}, got {self.gantry_field!r}"

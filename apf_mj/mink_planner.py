@@ -1,0 +1,123 @@
+"""The mink baseline: differential inverse kinematics with collision-avoidance constraints.
+
+Each step solves mink's QP (daqp): a FrameTask pulling the flange to the goal pose, a
+ConfigurationLimit (joint ranges), a VelocityLimit and a CollisionAvoidanceLimit between every
+link capsule and every obstacle geom (the gantry's 32 prisms, the sphere, the floor), then
+integrates the velocity. Steps are planner steps like the APF planner's: ``dt`` = 1 step, and
+the velocity limit is ``step_size / sqrt(6)`` [rad] per joint and step, so neither planner
+moves the joints by more than C = ``step_size`` (in norm) per step.
+
+mink's collision bound is J_n v <= gain (d - d_min) / dt: a velocity bound, so over one step of
+``dt`` the distance may close by at most gain (d - d_min), whatever ``dt`` is. The suite checks
+that this holds at several dt before the baseline is trusted (tests/test_baselines.py).
+
+Local minima are detected with the APF planner's test (no escape: mink has none); the episode
+ends as ``local_minimum`` then.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from .errors import ApfMjError
+from .kinematics import Kinematics
+from .planner import StepInfo, _Window
+from .rotations import quat_angle
+
+__all__ = ["MinkPlanner"]
+
+
+class MinkPlanner:
+    """mink's differential IK as a planner with the APF planner's interface."""
+
+    def __init__(self, model: mujoco.MjModel, obstacles, goal, settings):
+        try:
+            import mink
+        except ImportError:
+            raise ApfMjError(
+                "the mink baseline needs mink and daqp: pip install mink daqp"
+            ) from None
+        self.settings = settings
+        self.kin = Kinematics(model)
+        self.configuration = mink.Configuration(model)
+        self.task = mink.FrameTask(
+            "flange",
+            "site",
+            position_cost=settings.mink_position_cost,
+            orientation_cost=settings.mink_orientation_cost,
+            lm_damping=1.0,
+        )
+        self.task.set_target(
+            mink.SE3.from_rotation_and_translation(
+                mink.SO3(wxyz=np.asarray(goal.quat, dtype=float)),
+                np.asarray(goal.position, dtype=float),
+            )
+        )
+        self.goal_pos = np.asarray(goal.position, dtype=float)
+        self.goal_quat = np.asarray(goal.quat, dtype=float)
+        robot = [model.geom(i).name for i in range(model.ngeom) if model.geom_contype[i] == 1]
+        others = [model.geom(i).name for i in range(model.ngeom) if model.geom_contype[i] == 2]
+        joints = [model.joint(i).name for i in range(model.njnt)]
+        self.limits = [
+            mink.ConfigurationLimit(model),
+            # |v_j| <= C / sqrt(6) for every joint: |dq| <= C per step, as the APF step's bound
+            mink.VelocityLimit(model, {j: settings.step_size / np.sqrt(6.0) for j in joints}),
+            mink.CollisionAvoidanceLimit(
+                model,
+                [(robot, others)],
+                minimum_distance_from_collisions=settings.mink_min_distance,
+                collision_detection_distance=settings.mink_detection_distance,
+            ),
+        ]
+        self._mink = mink
+        self._adr = self.kin.joint_qpos_adr
+        self.q_min = model.jnt_range[:, 0].copy()
+        self.q_max = model.jnt_range[:, 1].copy()
+        self.reset(np.zeros(6))
+
+    def reset(self, q0) -> None:
+        self.q = np.clip(np.asarray(q0, dtype=float), self.q_min, self.q_max)
+        q = self.configuration.q.copy()
+        q[self._adr] = self.q
+        self.configuration.update(q)
+        self._window = _Window(self.settings.minimum_horizon)
+        self.local_minima = 0
+        self.escapes = 0
+        self.steps = 0
+
+    def step(self) -> StepInfo:
+        s = self.settings
+        self.kin.update(self.q)
+        pos_err = float(np.linalg.norm(self.goal_pos - self.kin.flange_pos()))
+        ang_err = quat_angle(self.goal_quat, self.kin.flange_quat())
+        reached = pos_err <= s.position_tolerance and ang_err <= s.orientation_tolerance
+        trapped = local_min = False
+        if not reached:
+            w = self._window
+            if w.full:
+                mean_step = w.mean_step()
+                straight = mean_step * w.size / np.sqrt(12.0)
+                if mean_step < 1e-12 or w.spread() < s.minimum_threshold * straight:
+                    local_min = trapped = True
+                    self.local_minima += 1
+            if not trapped:
+                v = self._mink.solve_ik(
+                    self.configuration, [self.task], 1.0, "daqp", damping=1e-3, limits=self.limits
+                )
+                self.configuration.integrate_inplace(v, 1.0)
+                self.q = np.clip(self.configuration.q[self._adr], self.q_min, self.q_max)
+            self._window.push(self.q)
+            self.steps += 1
+        return StepInfo(
+            q=self.q.copy(),
+            position_error=pos_err,
+            orientation_error=ang_err,
+            reached=reached,
+            n_critical=0,
+            min_clearance=float("inf"),
+            local_minimum=local_min,
+            escaping=False,
+            escape_started=False,
+            trapped=trapped,
+        )

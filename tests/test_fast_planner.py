@@ -1,0 +1,72 @@
+"""The compiled planner step equals the numpy reference (apf_mj.planner) step for step."""
+
+import numpy as np
+import pytest
+
+from apf_mj.episode import run_episode
+from apf_mj.fast_planner import FastAPFPlanner
+from apf_mj.planner import APFPlanner
+from apf_mj.scenario import load_scenario
+from apf_mj.scene import build_scene
+
+PAPER_PROFILE = {
+    "planner.repulsion_profile": "paper",
+    "planner.repulsion_fade_distance": 0.1,
+    "planner.k_rep": 0.001,
+    "planner.max_escapes": 3,
+}
+CASES = [
+    ("paper_sphere", {}, 0),
+    ("paper_gantry", {}, 0),
+    ("paper_gantry", {"planner.gantry_field": "literal"}, 0),
+    ("paper_table4", {}, 6),
+    ("paper_table4", PAPER_PROFILE, 5),
+]
+
+
+@pytest.mark.parametrize("name, overrides, start", CASES)
+def test_every_step_equals_the_reference(name, overrides, start):
+    """From every state on the reference's own trajectory (window and escapes included), one
+    fast step gives the same joints to 1e-12 and the same decisions."""
+    sc = load_scenario(name, overrides)
+    scene = build_scene(sc)
+    ref = APFPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
+    fast = FastAPFPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
+    q0 = sc.start_configurations()[start]
+    ref.reset(q0)
+    fast.reset(q0)
+    for _ in range(sc.planner.max_steps):
+        a, b = ref.step(), fast.step()
+        assert np.abs(a.q - b.q).max() < 1e-12
+        assert (
+            a.reached,
+            a.local_minimum,
+            a.escaping,
+            a.escape_started,
+            a.trapped,
+            a.n_critical,
+        ) == (b.reached, b.local_minimum, b.escaping, b.escape_started, b.trapped, b.n_critical)
+        assert a.position_error == pytest.approx(b.position_error, abs=1e-12)
+        assert a.min_clearance == pytest.approx(b.min_clearance, abs=1e-12)
+        if a.reached or a.trapped:
+            break
+        fast.q = ref.q.copy()  # hold the fast planner on the reference path (no drift)
+    assert ref.local_minima == fast.local_minima and ref.escapes == fast.escapes
+
+
+@pytest.mark.parametrize("name", ["paper_sphere", "paper_gantry", "paper_table4"])
+def test_whole_episodes_agree(name):
+    """Left to run on their own, both give the same episodes on the paper's scenarios."""
+    for i in range(len(load_scenario(name).start_configurations())):
+        rows = []
+        for impl in ("reference", "fast"):
+            sc = load_scenario(name, {"planner.implementation": impl})
+            r, _ = run_episode(sc, start_index=i, mode="kinematic")
+            rows.append(r)
+        a, b = rows
+        assert (a.outcome, a.local_minima, a.escapes) == (b.outcome, b.local_minima, b.escapes)
+        if a.escapes == 0:
+            assert a.steps == b.steps
+            assert np.abs(np.subtract(a.final_q, b.final_q)).max() < 1e-6
+        # With escapes the arm oscillates in the trap and rounding differences (1e-16 per
+        # step, test_every_step_equals_the_reference) grow: the step counts may differ.
