@@ -298,6 +298,15 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    from .bench import main as bench_main
+
+    argv = ["--repeats", str(args.repeats), "--sweep-episodes", str(args.sweep_episodes)]
+    argv += ["--json"] if args.json else []
+    argv += ["--no-sweep"] if args.no_sweep else []
+    return bench_main(argv)
+
+
 def _cmd_demo(args) -> int:
     from .scenario import SCENARIO_DIR
 
@@ -407,6 +416,13 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("report", help="statistics of a sweep's results folder")
     s.add_argument("dir")
     s.set_defaults(func=_cmd_report)
+
+    s = sub.add_parser("bench", help="speed figures: planner steps, episodes, sweeps")
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--repeats", type=int, default=3)
+    s.add_argument("--sweep-episodes", type=int, default=20)
+    s.add_argument("--no-sweep", action="store_true")
+    s.set_defaults(func=_cmd_bench)
 
     s = sub.add_parser("demo", help="the main job: the paper's two scenarios, with videos")
     s.add_argument("--out", default="videos", help="folder for the videos and plots")

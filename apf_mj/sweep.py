@@ -151,6 +151,7 @@ def load_sweep(path: str | Path) -> Sweep:
         "goal",
         "obstacles",
         "variants",
+        "variant",
         "reject_collisions",
     }
     r.check_keys(data, top, "", "a sweep file's top level")
@@ -265,6 +266,19 @@ def load_sweep(path: str | Path) -> Sweep:
             r.fail(f"variants.{k}", "a non-empty list of values", values)
         axes.append([(k, v) for v in values])
     variants = tuple(dict(c) for c in itertools.product(*axes)) if axes else ({},)
+    if "variant" in data:  # an explicit list of variants instead of (or besides) a grid
+        if "variants" in data:
+            r.fail("variant", "either [variants] (a grid) or [[variant]] tables, not both")
+        listed = data["variant"]
+        if (
+            not isinstance(listed, list)
+            or not listed
+            or not all(isinstance(v, dict) for v in listed)
+        ):
+            r.fail("variant", "an array of tables ([[variant]]) of planner settings", listed)
+        for i, v in enumerate(listed):
+            r.check_keys(v, names, f"variant[{i}].", "a [[variant]] table (planner settings)")
+        variants = tuple(dict(v) for v in listed)
     for i, v in enumerate(variants):
         try:
             replace(base.planner, **v)

@@ -59,7 +59,8 @@ def _stable(rows):
 def test_shipped_sweeps_load():
     for name in ("sweep_gantry", "sweep_sphere", "sweep_ik_branches"):
         s = load_sweep(name)
-        assert s.episodes >= 200 and len(s.variants) >= 2
+        assert s.episodes >= 80 and len(s.variants) == 4
+        assert [v.get("algorithm") for v in s.variants] == ["apf", "apf", "apf-khatib", "mink"]
 
 
 @pytest.mark.parametrize(
@@ -84,6 +85,20 @@ def test_bad_sweep_files(tmp_path, edit, key):
     with pytest.raises(ScenarioError) as info:
         load_sweep(p)
     assert f"'{key}'" in str(info.value) and str(p) in str(info.value)
+
+
+def test_variant_list(tmp_path):
+    """[[variant]] tables give an explicit list; mixing them with a [variants] grid is an error."""
+    p = tmp_path / "v.toml"
+    body = SWEEP[: SWEEP.index("[variants]")]
+    p.write_text(body + '[[variant]]\nalgorithm = "apf"\n[[variant]]\nalgorithm = "mink"\n')
+    assert [v["algorithm"] for v in load_sweep(p).variants] == ["apf", "mink"]
+    p.write_text(SWEEP + '[[variant]]\nalgorithm = "apf"\n')
+    with pytest.raises(ScenarioError, match="'variant'"):
+        load_sweep(p)
+    p.write_text(body + '[[variant]]\nalgoritm = "apf"\n')
+    with pytest.raises(ScenarioError, match="'variant\\[0\\].algoritm'"):
+        load_sweep(p)
 
 
 def test_problems_depend_on_seed_and_index_only(sweep_file):

@@ -1,0 +1,189 @@
+"""``apf-mj bench``: the speed figures, measured side by side in one process and one run.
+
+1. One planner step, p50 and p98 [us], for every planner (apf with the compiled and with the
+   numpy step, apf-khatib, mink) on the Table 2 and Table 3 scenes, from the scenario's start
+   until it stops, and each planner's ratio to mink.
+2. Physics-verified episodes: control ticks per second (planner step + physics steps + contact
+   read + recording) at the default 125 Hz control (4 physics steps per tick) and with one
+   physics step per tick.
+3. Sweep throughput: episodes per second of a short gantry sweep with 1 and 2 workers.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import tempfile
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from .episode import run_episode
+from .planners import make_planner
+from .scenario import SCENARIO_DIR, load_scenario
+from .scene import build_scene
+
+__all__ = ["run_bench", "main"]
+
+PLANNERS = (
+    ("apf", {"algorithm": "apf", "implementation": "fast"}),
+    ("apf (numpy reference)", {"algorithm": "apf", "implementation": "reference"}),
+    ("apf-khatib", {"algorithm": "apf-khatib", "implementation": "fast"}),
+    ("mink", {"algorithm": "mink"}),
+)
+SCENES = ("paper_sphere", "paper_gantry")
+
+
+def _planner_steps(scene_name: str, overrides: dict, repeats: int) -> np.ndarray:
+    sc = load_scenario(scene_name)
+    settings = replace(sc.planner, **overrides)
+    scene = build_scene(sc)
+    planner = make_planner(scene.model, sc.obstacles, sc.goal, settings)
+    q0 = sc.start_configurations()[0]
+    samples = []
+    for rep in range(repeats + 1):  # the first run warms up (and compiles)
+        planner.reset(q0)
+        local = []
+        for _ in range(settings.max_steps):
+            t0 = time.perf_counter_ns()
+            info = planner.step()
+            local.append(time.perf_counter_ns() - t0)
+            if info.reached or info.trapped:
+                break
+        if rep:
+            samples += local
+    return np.asarray(samples) / 1000.0
+
+
+def _ticks(overrides: dict, repeats: int) -> dict:
+    sc = load_scenario("paper_gantry", overrides)
+    scene = build_scene(sc)
+    run_episode(sc, scene=scene)  # warm up
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r, _ = run_episode(sc, scene=scene, record=True)
+        dt = time.perf_counter() - t0
+        ticks = r.steps + round(sc.simulation.settle_time / sc.simulation.control_period)
+        rates.append((ticks / dt, r.sim_time / sc.simulation.timestep / dt))
+    best = max(rates)
+    return {
+        "control_period_s": sc.simulation.control_period,
+        "physics_steps_per_tick": sc.simulation.substeps,
+        "ticks_per_s": best[0],
+        "physics_steps_per_s": best[1],
+        "outcome": r.outcome,
+    }
+
+
+def _sweep_rate(workers: int, episodes: int) -> dict:
+    from .sweep import run_sweep
+
+    with tempfile.TemporaryDirectory() as tmp:
+        info = run_sweep(
+            SCENARIO_DIR / "sweep_gantry.toml",
+            tmp,
+            workers=workers,
+            episodes=episodes,
+            progress=False,
+        )
+    return {
+        "workers": workers,
+        "episodes": info["new_rows"],
+        "wall_s": info["wall_time"],
+        "episodes_per_s": info["new_rows"] / info["wall_time"],
+    }
+
+
+def run_bench(*, repeats: int = 3, sweep_episodes: int = 20, sweeps: bool = True) -> dict:
+    """Every figure of ``apf-mj bench`` as one dict."""
+    out: dict = {
+        "machine": {
+            "cpu_count": os.cpu_count(),
+            "machine": platform.machine(),
+            "python": platform.python_version(),
+        },
+        "planner_step_us": [],
+    }
+    for scene_name in SCENES:
+        rows = {}
+        for label, ov in PLANNERS:
+            us = _planner_steps(scene_name, ov, repeats)
+            rows[label] = {
+                "p50": float(np.percentile(us, 50)),
+                "p98": float(np.percentile(us, 98)),
+                "steps": len(us),
+            }
+        mink = rows["mink"]["p50"]
+        for label, row in rows.items():
+            row["mink_over_this_p50"] = mink / row["p50"]
+            out["planner_step_us"].append({"scene": scene_name, "planner": label, **row})
+    out["episode_ticks"] = [
+        _ticks({}, repeats),
+        _ticks({"simulation.control_period": 0.002, "planner.step_size": 0.0025}, repeats),
+    ]
+    if sweeps:
+        one = _sweep_rate(1, sweep_episodes)
+        two = _sweep_rate(2, sweep_episodes)
+        out["sweep"] = {
+            "one_worker": one,
+            "two_workers": two,
+            "speedup": two["episodes_per_s"] / one["episodes_per_s"],
+        }
+    return out
+
+
+def format_bench(b: dict) -> str:
+    m = b["machine"]
+    lines = [
+        f"machine: {m['machine']}, {m['cpu_count']} cores, Python {m['python']}",
+        "",
+        "planner step [us]          scene          p50      p98   mink/this (p50)",
+    ]
+    for r in b["planner_step_us"]:
+        lines.append(
+            f"  {r['planner']:<24} {r['scene']:<13} {r['p50']:>7.1f}  {r['p98']:>7.1f}"
+            f"   {r['mink_over_this_p50']:>8.1f}x"
+        )
+    lines += ["", "physics-verified episode (paper_gantry, contacts checked, recorded)"]
+    for t in b["episode_ticks"]:
+        lines.append(
+            f"  control every {1000 * t['control_period_s']:.0f} ms "
+            f"({t['physics_steps_per_tick']} physics steps/tick): "
+            f"{t['ticks_per_s']:,.0f} control ticks/s, "
+            f"{t['physics_steps_per_s']:,.0f} physics steps/s ({t['outcome']})"
+        )
+    if "sweep" in b:
+        s = b["sweep"]
+        lines += ["", "sweep_gantry throughput (physics)"]
+        for key in ("one_worker", "two_workers"):
+            r = s[key]
+            lines.append(
+                f"  {r['workers']} worker(s): {r['episodes']} episodes in "
+                f"{r['wall_s']:.1f} s = {r['episodes_per_s']:.2f} episodes/s"
+            )
+        lines.append(f"  speed-up with 2 workers: {s['speedup']:.2f}x")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="apf-mj bench", description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="one JSON object")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument(
+        "--sweep-episodes",
+        type=int,
+        default=20,
+        help="problems of the sweep-throughput run (x2 variants)",
+    )
+    ap.add_argument("--no-sweep", action="store_true", help="skip the sweep-throughput runs")
+    args = ap.parse_args(argv)
+    b = run_bench(
+        repeats=args.repeats, sweep_episodes=args.sweep_episodes, sweeps=not args.no_sweep
+    )
+    print(json.dumps(b) if args.json else format_bench(b))
+    return 0
