@@ -1,7 +1,8 @@
 """Statistics of a sweep: ``apf-mj report DIR`` writes ``report.md``, ``summary.json`` and plots.
 
 Per planner variant, side by side: success rate with a 95 % Wilson score interval, collision
-rate (episodes with any robot-obstacle contact; a success with a contact is flagged as a bug),
+rate (episodes with any robot-obstacle or robot-floor contact; a success with a contact is
+flagged as a bug),
 the outcome breakdown, percentiles of minimum clearance, steps and path length, planner step
 time, and local-minimum escapes. Episodes whose start was already in collision, or whose goal
 was unusable, are counted in the breakdown but left out of the success rate ("valid" episodes).
@@ -53,6 +54,11 @@ def _pct(a: np.ndarray, qs=(5, 50, 95)) -> dict:
     return {f"p{q}": float(np.percentile(a, q)) for q in qs}
 
 
+def _touched(row: dict) -> bool:
+    """Any MuJoCo contact of the robot: with an obstacle or with the floor."""
+    return float(row.get("contacts") or 0) > 0 or float(row.get("floor_contacts") or 0) > 0
+
+
 def summarize(rows: list[dict]) -> dict:
     """The statistics of episodes.csv rows, per variant."""
     variants: dict[str, list[dict]] = {}
@@ -63,8 +69,8 @@ def summarize(rows: list[dict]) -> dict:
         outcomes = Counter(r["outcome"] for r in rs)
         valid = [r for r in rs if r["outcome"] not in INVALID]
         ok = [r for r in valid if r["outcome"] == "reached"]
-        contact = [r for r in valid if float(r.get("contacts") or 0) > 0]
-        bugs = [r for r in ok if float(r.get("contacts") or 0) > 0]
+        contact = [r for r in valid if _touched(r)]
+        bugs = [r for r in ok if _touched(r)]
         lo, hi = wilson_interval(len(ok), len(valid))
         escapes = _num(valid, "escapes")
         escaped_ok = sum(1 for r in ok if float(r.get("escapes") or 0) > 0)
