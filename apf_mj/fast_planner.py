@@ -309,26 +309,9 @@ def _step(
             s += jf[k, j] * wrench[k]
         torque[j] = s
     # samples on the capsule axes
-    ncap = cap_p0.shape[0]
-    ends = np.empty((ncap, 2, 3))
-    for c in range(ncap):
-        lk = cap_link[c] - 1
-        for e in range(2):
-            src = cap_p0[c] if e == 0 else cap_p1[c]
-            for k in range(3):
-                ends[c, e, k] = (
-                    org[lk, k]
-                    + rot[lk, k, 0] * src[0]
-                    + rot[lk, k, 1] * src[1]
-                    + rot[lk, k, 2] * src[2]
-                )
+    pts = np.empty((sample_cap.shape[0], 3))
+    _sample_points(rot, org, cap_p0, cap_p1, cap_link, sample_cap, sample_t, pts)
     m = sample_cap.shape[0]
-    pts = np.empty((m, 3))
-    for i in range(m):
-        c = sample_cap[i]
-        t = sample_t[i]
-        for k in range(3):
-            pts[i, k] = ends[c, 0, k] + t * (ends[c, 1, k] - ends[c, 0, k])
     reached = pos_err <= tol_p and ang_err <= tol_o
     # critical points and repulsion, Eqs. (12)-(15)
     nf = fkind.shape[0]
@@ -534,6 +517,29 @@ def _step(
 
 
 @_njit
+def _sample_points(rot, org, cap_p0, cap_p1, cap_link, sample_cap, sample_t, pts):
+    """World positions of the capsule-axis samples (CapsuleSamples.points) into pts (m, 3)."""
+    ncap = cap_p0.shape[0]
+    ends = np.empty((ncap, 2, 3))
+    for c in range(ncap):
+        lk = cap_link[c] - 1
+        for e in range(2):
+            src = cap_p0[c] if e == 0 else cap_p1[c]
+            for k in range(3):
+                ends[c, e, k] = (
+                    org[lk, k]
+                    + rot[lk, k, 0] * src[0]
+                    + rot[lk, k, 1] * src[1]
+                    + rot[lk, k, 2] * src[2]
+                )
+    for i in range(sample_cap.shape[0]):
+        c = sample_cap[i]
+        t = sample_t[i]
+        for k in range(3):
+            pts[i, k] = ends[c, 0, k] + t * (ends[c, 1, k] - ends[c, 0, k])
+
+
+@_njit
 def _sampled(
     q,
     dh_a,
@@ -545,7 +551,6 @@ def _sampled(
     sample_cap,
     sample_t,
     sample_radius,
-    starts,
     fkind,
     fprm,
     out,
@@ -554,35 +559,15 @@ def _sampled(
     rot = np.empty((6, 3, 3))
     org = np.empty((6, 3))
     _fk(q, dh_a, dh_alpha, dh_d, rot, org)
-    ncap = cap_p0.shape[0]
+    pts = np.empty((sample_cap.shape[0], 3))
+    _sample_points(rot, org, cap_p0, cap_p1, cap_link, sample_cap, sample_t, pts)
     out[:, :] = np.inf
-    for c in range(ncap):
-        lk = cap_link[c] - 1
-        a = np.empty(3)
-        b = np.empty(3)
-        for k in range(3):
-            a[k] = (
-                org[lk, k]
-                + rot[lk, k, 0] * cap_p0[c, 0]
-                + rot[lk, k, 1] * cap_p0[c, 1]
-                + rot[lk, k, 2] * cap_p0[c, 2]
-            )
-            b[k] = (
-                org[lk, k]
-                + rot[lk, k, 0] * cap_p1[c, 0]
-                + rot[lk, k, 1] * cap_p1[c, 1]
-                + rot[lk, k, 2] * cap_p1[c, 2]
-            )
-        end = starts[c + 1] if c + 1 < ncap else sample_cap.shape[0]
-        for i in range(starts[c], end):
-            t = sample_t[i]
-            x = a[0] + t * (b[0] - a[0])
-            y = a[1] + t * (b[1] - a[1])
-            z = a[2] + t * (b[2] - a[2])
-            for f in range(fkind.shape[0]):
-                d = _distance(fkind[f], fprm[f], x, y, z) - sample_radius[i]
-                if d < out[c, f]:
-                    out[c, f] = d
+    for i in range(sample_cap.shape[0]):
+        c = sample_cap[i]
+        for f in range(fkind.shape[0]):
+            d = _distance(fkind[f], fprm[f], pts[i, 0], pts[i, 1], pts[i, 2]) - sample_radius[i]
+            if d < out[c, f]:
+                out[c, f] = d
 
 
 _INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
@@ -698,7 +683,6 @@ class SampledClearance:
         self._cap = samples.capsule.astype(np.int64)
         self._t = samples._t[:, 0].copy()
         self._radius = samples.radius.copy()
-        self._starts = samples.starts.astype(np.int64)
         self._dh = (np.array(UR5_DH.a), np.array(UR5_DH.alpha), np.array(UR5_DH.d))
         self._out = np.empty((len(self._p0), len(packed)))
 
@@ -727,7 +711,6 @@ class SampledClearance:
             self._cap,
             self._t,
             self._radius,
-            self._starts,
             self._fkind,
             self._fprm,
             self._out,

@@ -98,3 +98,29 @@ def test_run_json_and_trajectory(tmp_path, capsys):
 def test_run_exit_code_1_on_failure(capsys):
     assert main(["run", "paper_sphere", "--kinematic", "--set", "planner.max_steps=3"]) == 1
     assert "step_budget" in capsys.readouterr().out
+
+
+def test_min_clearance_is_the_exact_minimum_over_the_motion():
+    """The lazily evaluated minimum equals a brute-force exact minimum over every recorded
+    configuration (analytic capsule distances, reference implementation)."""
+    from apf_mj.clearance import min_clearance
+    from apf_mj.kinematics import Kinematics
+    from apf_mj.scene import build_scene
+
+    sc = load_scenario("paper_gantry", {"planner.max_steps": 300})
+    scene = build_scene(sc)
+    r, traj = run_episode(sc, scene=scene, record=True, mode="kinematic")
+    kin = Kinematics(scene.model)
+    brute = []
+    for q in traj.q:
+        kin.update(q)
+        brute.append(min_clearance(kin, sc.obstacles))
+    best = min(brute, key=lambda x: x[0])
+    assert abs(r.min_clearance - best[0]) < 1e-9
+    # the reported capsule attains it (adjacent capsules can tie at their shared end)
+    from apf_mj.clearance import capsule_clearances
+
+    t = min(range(len(brute)), key=lambda i: brute[i][0])
+    kin.update(traj.q[t])
+    i = kin.capsule_names.index(r.min_clearance_link)
+    assert abs(capsule_clearances(kin, sc.obstacles)[i].min() - r.min_clearance) < 1e-9
