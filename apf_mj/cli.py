@@ -75,11 +75,18 @@ def _cmd_scene(args) -> int:
 
 
 def _cmd_check(args) -> int:
-    from .scenario import load_scenario
+    from .scenario import load_scenario, read_toml, resolve_path
+    from .sweep import load_sweep
 
     for path in args.scenarios:
-        s = load_scenario(path)
-        print(f"{path}: ok ({s.name}, {len(s.obstacles)} obstacles)")
+        if "base" in read_toml(resolve_path(path)):  # a sweep file names its base scenario
+            sw = load_sweep(path)
+            print(
+                f"{path}: ok (sweep {sw.name}, {sw.episodes} problems, {len(sw.variants)} variants)"
+            )
+        else:
+            s = load_scenario(path)
+            print(f"{path}: ok ({s.name}, {len(s.obstacles)} obstacles)")
     return 0
 
 

@@ -213,3 +213,11 @@ def test_console_script_exit_code(tmp_path):
     )
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "obstacles[1].length" in r.stderr
+
+
+def test_check_validates_every_shipped_file(capsys):
+    """`apf-mj check scenarios/*.toml` accepts every scenario and sweep file we ship."""
+    files = sorted(str(p) for p in SCENARIO_DIR.glob("*.toml"))
+    assert main(["check", *files]) == 0
+    out = capsys.readouterr().out
+    assert out.count(": ok") == len(files) and "sweep sweep_gantry" in out
