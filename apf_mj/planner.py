@@ -81,10 +81,10 @@ class StepInfo:
     reached: bool  # q_n is within both tolerances (q_{n+1} = q_n then)
     n_critical: int
     min_clearance: float  # smallest sampled surface clearance at q_n [m] (inf: no obstacle)
-    local_minimum: bool  # a local minimum was detected at this step
-    escaping: bool  # the escape force acted at this step
-    escape_started: bool  # ... and this step started a new escape
-    trapped: bool  # a local minimum that can no longer be escaped: the planner gives up
+    local_minimum: bool = False  # a local minimum was detected at this step
+    escaping: bool = False  # the escape force acted at this step
+    escape_started: bool = False  # ... and this step started a new escape
+    trapped: bool = False  # a local minimum that can no longer be escaped: the planner gives up
 
 
 class APFPlanner:
@@ -201,19 +201,8 @@ class APFPlanner:
         ang_err = quat_angle(self.goal_quat, quat)
         points, links, clear, radius, fidx, min_clear = self.critical_points()
         reached = att.position_error <= s.position_tolerance and ang_err <= s.orientation_tolerance
-        if reached:
-            return StepInfo(
-                q=self.q.copy(),
-                position_error=att.position_error,
-                orientation_error=ang_err,
-                reached=True,
-                n_critical=len(links),
-                min_clearance=min_clear,
-                local_minimum=False,
-                escaping=False,
-                escape_started=False,
-                trapped=False,
-            )
+        if reached:  # q_{n+1} = q_n
+            return StepInfo(self.q.copy(), att.position_error, ang_err, True, len(links), min_clear)
 
         # Eq. (13) and the weights of Eq. (15) (see the module docstring).
         t_rep = np.zeros(6)
