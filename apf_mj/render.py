@@ -301,7 +301,9 @@ def _progress(total: int):
         from tqdm import tqdm
     except ImportError:  # pragma: no cover - tqdm is a dependency
         return None
-    return tqdm(total=total, desc="rendering", unit="frame", file=sys.stderr, leave=False)
+    return tqdm(
+        total=total, desc="rendering", unit="frame", file=sys.stderr, leave=False, disable=None
+    )  # None: no bar when stderr is not a terminal (logs, CI)
 
 
 def _ffmpeg() -> None:

@@ -792,7 +792,9 @@ def _bar(total: int, enabled: bool):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, desc="episodes", unit="ep", file=sys.stderr, smoothing=0.05)
+    return tqdm(
+        total=total, desc="episodes", unit="ep", file=sys.stderr, smoothing=0.05, disable=None
+    )  # None: no bar when stderr is not a terminal (logs, CI)
 
 
 def replay(path: str | Path, episode: int, variant: int, start_index: int = 0):
