@@ -200,6 +200,7 @@ def _plots(summary: dict, rows: list[dict], out: Path) -> list[Path]:
             for v in labels
         ]
     ).T
+    err = np.clip(err, 0.0, None)  # at 0 % or 100 % rounding leaves -1e-15
     ax.bar(range(len(labels)), rates, yerr=err, capsize=4, color="tab:blue")
     ax.set_xticks(range(len(labels)), labels, rotation=20, ha="right", fontsize=8)
     ax.set_ylabel("success rate [%] (95 % CI)")

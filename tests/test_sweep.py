@@ -280,3 +280,34 @@ def _dying_run_task(path, i, v):
 
 
 from apf_mj.sweep import run_task as _REAL_RUN_TASK  # noqa: E402
+
+
+def test_report_plots_at_full_success(tmp_path):
+    """A 100 % success rate still plots (for n = 4 the upper bound rounds to 1 - 1e-16)."""
+    rows = [
+        {
+            "episode": str(i),
+            "variant": "0",
+            "variant_label": "v",
+            "start_index": "0",
+            "outcome": "reached",
+            "contacts": "0",
+            "min_clearance": "0.02",
+            "steps": "10",
+            "path_length": "1",
+            "escapes": "0",
+            "local_minima": "0",
+            "planner_step_us_p50": "9",
+            "planner_step_us_p98": "12",
+        }
+        for i in range(4)
+    ]
+    import csv
+
+    with open(tmp_path / "episodes.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    summary = write_report(tmp_path)
+    assert summary["v"]["success_rate"] == 1.0
+    assert (tmp_path / "success_by_variant.png").exists()
