@@ -179,6 +179,13 @@ def _markdown(summary: dict, meta: dict) -> str:
     return "\n".join(lines)
 
 
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def _plots(summary: dict, rows: list[dict], out: Path) -> list[Path]:
     try:
         import matplotlib
@@ -205,10 +212,7 @@ def _plots(summary: dict, rows: list[dict], out: Path) -> list[Path]:
     ax.set_xticks(range(len(labels)), labels, rotation=20, ha="right", fontsize=8)
     ax.set_ylabel("success rate [%] (95 % CI)")
     ax.set_ylim(0, 100)
-    fig.tight_layout()
-    paths.append(out / "success_by_variant.png")
-    fig.savefig(paths[-1])
-    plt.close(fig)
+    paths.append(_save(plt, fig, out / "success_by_variant.png"))
 
     fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
     for v in labels:
@@ -225,10 +229,7 @@ def _plots(summary: dict, rows: list[dict], out: Path) -> list[Path]:
     ax.set_xlabel("minimum link-obstacle clearance over the episode [m]")
     ax.set_ylabel("episodes")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    paths.append(out / "clearance_histogram.png")
-    fig.savefig(paths[-1])
-    plt.close(fig)
+    paths.append(_save(plt, fig, out / "clearance_histogram.png"))
 
     fig, ax = plt.subplots(figsize=(max(5, 1.6 * len(labels)), 4), dpi=110)
     bottom = np.zeros(len(labels))
@@ -240,10 +241,7 @@ def _plots(summary: dict, rows: list[dict], out: Path) -> list[Path]:
     ax.set_xticks(range(len(labels)), labels, rotation=20, ha="right", fontsize=8)
     ax.set_ylabel("episodes")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    paths.append(out / "outcomes.png")
-    fig.savefig(paths[-1])
-    plt.close(fig)
+    paths.append(_save(plt, fig, out / "outcomes.png"))
     return paths
 
 

@@ -204,25 +204,29 @@ def test_wilson_interval():
     assert lo == 0.0 and 0 < hi < 0.1
 
 
+def _reached_row(i: int, **changes) -> dict:
+    """A synthetic episodes.csv row of a reached episode (strings, as read back)."""
+    row = {
+        "episode": str(i),
+        "variant": "0",
+        "variant_label": "v",
+        "start_index": "0",
+        "outcome": "reached",
+        "contacts": "0",
+        "min_clearance": "0.01",
+        "steps": "100",
+        "path_length": "1.0",
+        "escapes": "0",
+        "local_minima": "0",
+        "planner_step_us_p50": "100",
+        "planner_step_us_p98": "200",
+    }
+    row.update(changes)
+    return row
+
+
 def test_summary_flags_a_success_with_a_contact():
-    rows = [
-        {
-            "episode": str(i),
-            "variant": "0",
-            "variant_label": "v",
-            "start_index": "0",
-            "outcome": "reached",
-            "contacts": "1" if i == 3 else "0",
-            "min_clearance": "0.01",
-            "steps": "100",
-            "path_length": "1.0",
-            "escapes": "0",
-            "local_minima": "0",
-            "planner_step_us_p50": "100",
-            "planner_step_us_p98": "200",
-        }
-        for i in range(5)
-    ] + [
+    rows = [_reached_row(i, contacts="1" if i == 3 else "0") for i in range(5)] + [
         {
             "episode": "9",
             "variant": "0",
@@ -285,21 +289,14 @@ from apf_mj.sweep import run_task as _REAL_RUN_TASK  # noqa: E402
 def test_report_plots_at_full_success(tmp_path):
     """A 100 % success rate still plots (for n = 4 the upper bound rounds to 1 - 1e-16)."""
     rows = [
-        {
-            "episode": str(i),
-            "variant": "0",
-            "variant_label": "v",
-            "start_index": "0",
-            "outcome": "reached",
-            "contacts": "0",
-            "min_clearance": "0.02",
-            "steps": "10",
-            "path_length": "1",
-            "escapes": "0",
-            "local_minima": "0",
-            "planner_step_us_p50": "9",
-            "planner_step_us_p98": "12",
-        }
+        _reached_row(
+            i,
+            min_clearance="0.02",
+            steps="10",
+            path_length="1",
+            planner_step_us_p50="9",
+            planner_step_us_p98="12",
+        )
         for i in range(4)
     ]
     import csv
