@@ -11,6 +11,7 @@ was unusable, are counted in the breakdown but left out of the success rate ("va
 from __future__ import annotations
 
 import json
+import logging
 import math
 from collections import Counter
 from functools import partial
@@ -20,9 +21,11 @@ import numpy as np
 
 from .episode import OUTCOMES
 from .errors import ApfMjError
-from .sweep import read_rows
+from .results import scan
 
 __all__ = ["wilson_interval", "summarize", "write_report"]
+
+log = logging.getLogger("apf_mj")
 
 INVALID = ("start_in_collision", "goal_in_collision", "unreachable")
 ALL_OUTCOMES = (*OUTCOMES, "error")
@@ -111,7 +114,7 @@ def _f(x, fmt="{:.3f}"):
     return "-" if x is None else fmt.format(x)
 
 
-def _markdown(summary: dict, meta: dict) -> str:
+def _markdown(summary: dict, meta: dict, problems: list[str] = ()) -> str:
     labels = list(summary)
     lines = [f"# Sweep report: {meta.get('name', '')}", ""]
     if meta:
@@ -170,6 +173,9 @@ def _markdown(summary: dict, meta: dict) -> str:
         )
     else:
         lines.append("No episode reported success with a MuJoCo contact.")
+    if problems:
+        lines += ["", "**Data problems** (these lines were left out; a resume repairs them):", ""]
+        lines += [f"- {p}" for p in problems]
     lines += [
         "",
         "Success and collision rates are over valid episodes (start free of contact, "
@@ -249,15 +255,34 @@ def write_report(out_dir, *, plots: bool = True) -> dict:
     """Read ``OUT/episodes.csv``; write ``report.md``, ``summary.json`` and plots; return the
     summary."""
     out = Path(out_dir)
-    rows = read_rows(out / "episodes.csv")
-    if not rows:
-        raise ApfMjError(f"{out / 'episodes.csv'}: no episodes to report (run apf-mj sweep first)")
+    csv_path = out / "episodes.csv"
+    if not out.is_dir():
+        raise ApfMjError(f"{out}: expected a sweep's results folder")
     meta = {}
     if (out / "sweep.json").exists():
-        meta = json.loads((out / "sweep.json").read_text())
+        try:
+            meta = json.loads((out / "sweep.json").read_text())
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ApfMjError(f"{out / 'sweep.json'}: not readable JSON ({exc})") from None
+        if not isinstance(meta, dict):
+            raise ApfMjError(f"{out / 'sweep.json'}: expected a JSON object")
+    labels = meta.get("variants") if isinstance(meta.get("variants"), list) else None
+    found = scan(csv_path, labels=labels, outcomes=ALL_OUTCOMES)
+    if found.header is not None and not {"episode", "variant", "outcome"} <= set(found.header):
+        raise ApfMjError(f"{csv_path}: not a sweep's episodes.csv (no episode/outcome columns)")
+    rows = found.rows
+    problems = found.problems(csv_path)
+    for line in problems:
+        log.warning(line)
+    if not rows:
+        raise ApfMjError(f"{csv_path}: no episodes to report (run apf-mj sweep first)")
     summary = summarize(rows)
-    (out / "summary.json").write_text(json.dumps({"meta": meta, "variants": summary}, indent=2))
-    (out / "report.md").write_text(_markdown(summary, meta))
-    if plots:
-        _plots(summary, rows, out)
+    doc = {"meta": meta, "variants": summary, "data_problems": problems}
+    try:
+        (out / "summary.json").write_text(json.dumps(doc, indent=2, default=str))
+        (out / "report.md").write_text(_markdown(summary, meta, problems))
+        if plots:
+            _plots(summary, rows, out)
+    except OSError as exc:
+        raise ApfMjError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
     return summary

@@ -4,31 +4,32 @@ or on Ray.
 A sweep file (TOML, see README "Sweeps") names a base scenario and what varies. Problem ``i`` is
 drawn from ``numpy.random.default_rng([seed, i])`` alone, so a sweep gives the same problems,
 and the same rows, whatever the worker count or the backend. Every problem runs once per planner
-variant (the cartesian product of ``[variants]``), so variants compare row by row on the same
-problems.
+variant (the cartesian product of ``[variants]``, or the ``[[variant]]`` list), so variants
+compare row by row on the same problems.
 
-Rows go to ``OUT/episodes.csv`` as tasks complete, one ``write`` and ``flush`` per task, so a
-killed sweep loses no finished episode; running the same command again skips the finished
-(problem, variant) tasks. An episode that raises becomes an ``error`` row; a worker that dies
-loses only the tasks it was running, which are retried once and then recorded as errors.
+Rows go to ``OUT/episodes.csv`` as tasks complete, one write per task; the results folder and
+the rules that keep it exact under kills, torn writes, a full disk, a second writer or a
+mismatched resume are :mod:`apf_mj.results`. Tasks are generated lazily (memory does not grow
+with ``episodes``). An episode that raises becomes an ``error`` row; a worker that dies loses
+only the task it was running, recorded as an error row that the next resume runs again.
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import itertools
-import json
+import logging
 import math
 import os
+import signal
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import results
 from .errors import ApfMjError
 from .obstacles import Gantry, Sphere
 from .scenario import (
@@ -42,9 +43,23 @@ from .scenario import (
 )
 from .settings import PlannerSettings
 
-__all__ = ["Sweep", "load_sweep", "run_sweep", "read_rows", "TIMING_COLUMNS", "ROW_KEY"]
+__all__ = [
+    "ROW_KEY",
+    "TIMING_COLUMNS",
+    "Sweep",
+    "SweepTerminated",
+    "load_sweep",
+    "read_rows",
+    "run_sweep",
+]
+
+read_rows = results.read_rows
+log = logging.getLogger("apf_mj")
 
 ROW_KEY = ("episode", "variant", "start_index")
+MAX_VARIANTS = 1000  # a larger [variants] grid is refused (it is a typo more often than a plan)
+# The reason of an error row whose worker died; the next resume runs such tasks again.
+WORKER_DIED = "the worker process died"
 # Columns that measure the machine, not the episode: they differ between runs of the same row.
 TIMING_COLUMNS = (
     "planner_step_us_p50",
@@ -101,9 +116,36 @@ class Sweep:
     variants: tuple[dict, ...]
     description: str = ""
     reject_collisions: bool = True
+    document: dict = field(default_factory=dict, compare=False, repr=False)  # the parsed file
+    base_document: dict = field(default_factory=dict, compare=False, repr=False)
 
     def variant_label(self, v: int) -> str:
         return ",".join(f"{k}={_fmt(x)}" for k, x in self.variants[v].items()) or "default"
+
+    def labels(self) -> list[str]:
+        return [self.variant_label(v) for v in range(len(self.variants))]
+
+    def definition(self) -> dict:
+        """Everything that defines this sweep's rows, for the results folder's fingerprint.
+
+        The sweep file's content but for ``episodes`` (a resume may run more or fewer problems),
+        ``description`` and ``base`` (its path: the base scenario's *content* counts instead),
+        the variants, and the package version (a new release may change results).
+        """
+        from . import __version__
+
+        doc = {k: v for k, v in self.document.items() if k not in ("episodes", "description")}
+        doc.pop("base", None)
+        return {
+            "apf_mj": __version__,
+            "sweep": doc,
+            "base_scenario": self.base_document,
+            "variants": self.labels(),
+        }
+
+    @property
+    def fingerprint(self) -> str:
+        return results.fingerprint(self.definition())
 
 
 def _fmt(x) -> str:
@@ -164,6 +206,7 @@ def load_sweep(path: str | Path) -> Sweep:
         r.fail("base", "the path of a scenario file (relative to this file) or a shipped name")
     base_path = (p.parent / data["base"]) if (p.parent / data["base"]).exists() else data["base"]
     base = load_scenario(base_path)
+    base_document = read_toml(resolve_path(base_path))
     for key in ("episodes", "seed"):
         v = data[key]
         if isinstance(v, bool) or not isinstance(v, int) or v < (1 if key == "episodes" else 0):
@@ -253,8 +296,11 @@ def load_sweep(path: str | Path) -> Sweep:
                     f"{key}.{k}_low", f"one of {sorted(valid)} for a {type(kind).__name__.lower()}"
                 )
         offset = r.number(od.get("offset", 0.0), f"{key}.offset")
+        if offset < 0:
+            r.fail(f"{key}.offset", "a half-width >= 0 [m]", offset)
         if kw["between"] is not None and kw["center"] is not None:
             r.fail(f"{key}.between_low", "either center ranges or between ranges, not both")
+        _check_obstacle_ranges(r, key, kind, kw)
         obstacles.append(ObstacleRanges(index=idx, offset=offset, **kw))
 
     variants_d = r.table(data, "variants", "", required=False) or {}
@@ -265,6 +311,9 @@ def load_sweep(path: str | Path) -> Sweep:
         if not isinstance(values, list) or not values:
             r.fail(f"variants.{k}", "a non-empty list of values", values)
         axes.append([(k, v) for v in values])
+    grid = math.prod(len(a) for a in axes)
+    if grid > MAX_VARIANTS:
+        r.fail("variants", f"a grid of at most {MAX_VARIANTS} variants (this one has {grid})")
     variants = tuple(dict(c) for c in itertools.product(*axes)) if axes else ({},)
     if "variant" in data:  # an explicit list of variants instead of (or besides) a grid
         if "variants" in data:
@@ -276,6 +325,8 @@ def load_sweep(path: str | Path) -> Sweep:
             or not all(isinstance(v, dict) for v in listed)
         ):
             r.fail("variant", "an array of tables ([[variant]]) of planner settings", listed)
+        if len(listed) > MAX_VARIANTS:
+            r.fail("variant", f"at most {MAX_VARIANTS} [[variant]] tables", len(listed))
         for i, v in enumerate(listed):
             r.check_keys(v, names, f"variant[{i}].", "a [[variant]] table (planner settings)")
         variants = tuple(dict(v) for v in listed)
@@ -301,7 +352,40 @@ def load_sweep(path: str | Path) -> Sweep:
         variants=variants,
         description=str(data.get("description", "")),
         reject_collisions=reject,
+        document=data,
+        base_document=base_document,
     )
+
+
+def _check_obstacle_ranges(r: Reader, key: str, obstacle, kw: dict) -> None:
+    """Every draw from the ranges must be a valid obstacle: build the extreme ones (each size
+    at its low and high end, the bore at its widest against the outer radius at its smallest),
+    so a bad range is refused here, not replaced by the base's value at run time."""
+    sizes = [k for k in ("radius", "bore_radius", "outer_radius", "length") if kw[k] is not None]
+    for k in sizes:
+        for end, value in (("low", kw[k].low[0]), ("high", kw[k].high[0])):
+            if value <= 0:
+                r.fail(f"{key}.{k}_{end}", "a size > 0 [m]", value)
+            try:
+                replace(obstacle, **{k: value})
+            except ValueError as exc:
+                if k not in ("bore_radius", "outer_radius"):
+                    r.fail(f"{key}.{k}_{end}", f"a valid {k} ({exc})", value)
+    if isinstance(obstacle, Gantry) and ({"bore_radius", "outer_radius"} & set(sizes)):
+        widest = kw["bore_radius"].high[0] if kw["bore_radius"] else obstacle.bore_radius
+        thinnest = kw["outer_radius"].low[0] if kw["outer_radius"] else obstacle.outer_radius
+        if widest >= thinnest:
+            r.fail(
+                f"{key}.bore_radius_high" if kw["bore_radius"] else f"{key}.outer_radius_low",
+                f"bore radii below every outer radius (largest bore {widest} >= smallest outer "
+                f"{thinnest})",
+            )
+    if kw["center"] is not None:
+        try:
+            replace(obstacle, center=kw["center"].low)
+            replace(obstacle, center=kw["center"].high)
+        except ValueError as exc:
+            r.fail(f"{key}.center_low", f"valid centres ({exc})")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -390,10 +474,7 @@ def _draw_obstacle(o: ObstacleRanges, current, sc: Scenario, checker, rng):
         rr = getattr(o, k)
         if rr is not None:
             kw[k] = float(rr.draw(rng)[0])
-    try:
-        return replace(current, **kw)
-    except ValueError:
-        return current  # an invalid draw (bore >= outer): keep the base's; the next draw differs
+    return replace(current, **kw)  # load_sweep checked that every draw is a valid obstacle
 
 
 def _valid(sc: Scenario, checker: _Checker, ik_all) -> tuple[bool, str]:
@@ -450,16 +531,19 @@ def _obstacle_fields(o) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------
-# Running one task (problem i, variant v): the same code in every backend
+# Running one task (problem i, variant v): the same code in every backend. A worker holds the
+# sweep itself (handed over once, not re-read from a path that may have changed), keyed by its
+# fingerprint.
 _CACHE: dict[str, Any] = {}
 
 
-def _cached_sweep(path: str) -> tuple[Sweep, _Checker]:
-    if _CACHE.get("path") != path:
-        sweep = load_sweep(path)
+def _install(sweep: Sweep) -> str:
+    """Make ``sweep`` this process's current sweep; returns its fingerprint (the task key)."""
+    key = sweep.fingerprint
+    if _CACHE.get("key") != key:
         _CACHE.clear()
-        _CACHE.update(path=path, sweep=sweep, checker=_Checker(sweep), scenes={})
-    return _CACHE["sweep"], _CACHE["checker"]
+        _CACHE.update(key=key, sweep=sweep, checker=_Checker(sweep), scenes={})
+    return key
 
 
 def _scene_for(sc: Scenario):
@@ -475,17 +559,30 @@ def _scene_for(sc: Scenario):
     return scenes[key]
 
 
-def run_task(path: str, i: int, v: int) -> list[dict]:
-    """All rows of problem ``i`` under variant ``v`` (one per start configuration)."""
+def error_rows(sweep: Sweep, i: int, v: int, reason: str, **params) -> list[dict]:
+    """The one row of a task that produced no episode (every row has its variant's label)."""
+    return [
+        {
+            "episode": i,
+            "variant": v,
+            "variant_label": sweep.variant_label(v),
+            "start_index": 0,
+            "task_rows": 1,
+            **params,
+            "outcome": "error",
+            "reason": reason,
+        }
+    ]
+
+
+def run_task(key: str, i: int, v: int) -> list[dict]:
+    """All rows of problem ``i`` under variant ``v`` (one per start configuration) of the sweep
+    installed under ``key`` in this process."""
     from .episode import run_episode
 
-    sweep, checker = _cached_sweep(path)
-    base_row = {
-        "episode": i,
-        "variant": v,
-        "variant_label": sweep.variant_label(v),
-        "start_index": 0,
-    }
+    if _CACHE.get("key") != key:
+        raise ApfMjError("this worker holds another sweep than the task's (a bug)")
+    sweep, checker = _CACHE["sweep"], _CACHE["checker"]
     try:
         sc, params = problem(sweep, i, checker)
         sc = replace(sc, planner=replace(sc.planner, **sweep.variants[v]))
@@ -496,21 +593,19 @@ def run_task(path: str, i: int, v: int) -> list[dict]:
             starts = ik_all(sc.start.pose.matrix())
         scene = _scene_for(sc)
     except Exception as exc:  # noqa: BLE001 - a failed problem is a row, never a crash
-        return [{**base_row, "outcome": "error", "reason": f"{type(exc).__name__}: {exc}"}]
+        return error_rows(sweep, i, v, f"{type(exc).__name__}: {exc}")
     if len(starts) == 0:
-        return [
-            {
-                **base_row,
-                **params,
-                "outcome": "unreachable",
-                "reason": "the start pose has no IK solution",
-            }
-        ]
+        rows = error_rows(sweep, i, v, "the start pose has no IK solution", **params)
+        rows[0]["outcome"] = "unreachable"
+        return rows
     rows = []
     for k, q0 in enumerate(starts):
         row = {
-            **base_row,
+            "episode": i,
+            "variant": v,
+            "variant_label": sweep.variant_label(v),
             "start_index": k,
+            "task_rows": len(starts),
             **params,
             **{f"start_q{j + 1}": float(x) for j, x in enumerate(q0)},
         }
@@ -540,7 +635,7 @@ def _flatten(d: dict) -> dict:
 def columns(sweep: Sweep) -> list[str]:
     """The CSV header: keys, parameters, metrics (fixed by the sweep, whatever the rows)."""
     sc, params = problem(sweep, 0)
-    cols = ["episode", "variant", "variant_label", "start_index"]
+    cols = ["episode", "variant", "variant_label", "start_index", "task_rows"]
     cols += list(params) + [f"start_q{j}" for j in range(1, 7)]
     cols += [
         "outcome",
@@ -570,110 +665,127 @@ def columns(sweep: Sweep) -> list[str]:
 
 
 # ---------------------------------------------------------------------------------------------
-# Results file
-def read_rows(csv_path: str | Path) -> list[dict]:
-    """Rows of an episodes.csv, as strings; a torn last line (a kill mid-write) is dropped."""
-    p = Path(csv_path)
-    if not p.exists():
-        return []
-    text = p.read_text()
-    if text and not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
-    return list(csv.DictReader(io.StringIO(text)))
+# Backends: each yields (task, rows) as tasks complete, from a lazy iterator of tasks.
+class SweepTerminated(BaseException):
+    """The sweep was stopped by SIGTERM (like KeyboardInterrupt for SIGINT): the finished rows
+    are kept and the same command resumes."""
 
 
-def _open_results(csv_path: Path, cols: list[str]) -> tuple[Any, set]:
-    done: set = set()
-    if csv_path.exists() and csv_path.stat().st_size > 0:
-        text = csv_path.read_text()
-        if not text.endswith("\n"):  # torn by a kill: cut back to the last whole row
-            with open(csv_path, "r+") as fh:
-                fh.truncate(text.rfind("\n") + 1)
-        header = next(csv.reader(io.StringIO(text)))
-        if header != cols:
-            raise ApfMjError(
-                f"{csv_path}: its header does not match this sweep's columns; use another --out "
-                "or delete the file"
-            )
-        for row in read_rows(csv_path):
-            done.add((int(row["episode"]), int(row["variant"])))
-        fh = open(csv_path, "a", newline="")
-    else:
-        csv_path.parent.mkdir(parents=True, exist_ok=True)
-        fh = open(csv_path, "w", newline="")
-        csv.writer(fh).writerow(cols)
-        fh.flush()
-    return fh, done
+def _init_worker(sweep: Sweep) -> None:
+    """A pool worker: it ends with its parent (Linux: PR_SET_PDEATHSIG), leaves SIGINT to the
+    parent (which stops the pool) and holds the sweep."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+        except (AttributeError, OSError):  # pragma: no cover - not glibc
+            pass
+        if os.getppid() == 1:  # the parent died before prctl took effect
+            os._exit(1)
+    _install(sweep)
 
 
-def _format_rows(rows: list[dict], cols: list[str]) -> str:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore", lineterminator="\n")
-    for row in rows:
-        w.writerow({k: _cell(row.get(k)) for k in cols})
-    return buf.getvalue()
+def _stop_pool(pool) -> None:
+    """End a process pool now: terminate its workers (they may be mid-episode)."""
+    procs = list(getattr(pool, "_processes", {}).values())
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.join(timeout=5)
 
 
-def _cell(v) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return repr(v) if math.isfinite(v) else ""
-    if isinstance(v, bool):
-        return str(v).lower()
-    return str(v)
-
-
-# ---------------------------------------------------------------------------------------------
-# Backends
-def _process_backend(path: str, tasks: list, workers: int):
+def _process_backend(sweep: Sweep, tasks, workers: int):
     """Yield (task, rows) as they complete, on a local process pool.
 
     When a worker dies the pool breaks and every task in flight fails with it. Those suspects
     are then run one by one, each in a process of its own, so only the task that kills its
-    worker is lost (as an error row); the rest go on in a new pool.
+    worker is lost (as an error row); the rest go on in a new pool. On any exit other than the
+    end (an error, SIGINT, SIGTERM, the consumer closing the generator) the workers are
+    terminated, never left running.
     """
     import concurrent.futures as cf
     import multiprocessing as mp
-    from collections import deque
 
     ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    pending = deque(tasks)
-    while pending:
-        suspects = []
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    key = sweep.fingerprint
+    tasks = iter(tasks)
+    suspects: list = []
+    exhausted = False
+
+    def pool_of(n):
+        return cf.ProcessPoolExecutor(
+            max_workers=n, mp_context=ctx, initializer=_init_worker, initargs=(sweep,)
+        )
+
+    while not exhausted or suspects:
+        pool = pool_of(workers)
+        try:
             futures: dict = {}
-            while pending or futures:
-                while pending and not suspects and len(futures) < 2 * workers:
-                    t = pending.popleft()
-                    futures[pool.submit(run_task, path, *t)] = t
+            while True:
+                while not exhausted and not suspects and len(futures) < 2 * workers:
+                    t = next(tasks, None)
+                    if t is None:
+                        exhausted = True
+                        break
+                    futures[pool.submit(run_task, key, *t)] = t
+                if not futures:
+                    break
                 done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
                 for f in done:
                     t = futures.pop(f)
                     try:
-                        yield t, f.result()
+                        rows = f.result()
                     except cf.process.BrokenProcessPool:
                         suspects.append(t)
-                if suspects and not futures:
-                    break
-        for t in suspects:
-            with cf.ProcessPoolExecutor(max_workers=1, mp_context=ctx) as alone:
-                try:
-                    rows = alone.submit(run_task, path, *t).result()
-                except cf.process.BrokenProcessPool:
-                    rows = [
-                        {
-                            "episode": t[0],
-                            "variant": t[1],
-                            "start_index": 0,
-                            "outcome": "error",
-                            "reason": "the worker process died",
-                        }
-                    ]
+                        continue
+                    yield t, rows
+            pool.shutdown(wait=True)
+        except BaseException:
+            _stop_pool(pool)
+            raise
+        while suspects:
+            t = suspects.pop(0)
+            alone = pool_of(1)
+            try:
+                rows = alone.submit(run_task, key, *t).result()
+            except cf.process.BrokenProcessPool:
+                rows = error_rows(sweep, *t, WORKER_DIED)
+            except BaseException:
+                _stop_pool(alone)
+                raise
+            alone.shutdown(wait=True)
             yield t, rows
 
 
-def _ray_backend(path: str, tasks: list, workers: int, address: str | None):
+def _ray_task(sweep: Sweep, i: int, v: int) -> list[dict]:
+    return run_task(_install(sweep), i, v)
+
+
+def _check_address(address: str, timeout: float = 10.0) -> None:
+    """Fail fast on a Ray address that does not answer (ray.init would wait for minutes)."""
+    import socket
+
+    if address in ("auto", "local"):
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        raise ApfMjError(f"--address: expected HOST:PORT (or ray://HOST:PORT), got {address!r}")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ApfMjError(
+            f"--address {address}: no Ray cluster answers there within {timeout:.0f} s ({exc}); "
+            "start one with `ray start --head` or check the address"
+        ) from None
+
+
+def _ray_backend(sweep: Sweep, tasks, workers: int, address: str | None):
     try:
         import ray
     except ImportError:
@@ -681,39 +793,41 @@ def _ray_backend(path: str, tasks: list, workers: int, address: str | None):
     started = False
     if not ray.is_initialized():
         if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            _check_address(address)
+        try:
+            if address:
+                ray.init(address=address, log_to_driver=False)
+            else:
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise ApfMjError(f"Ray could not start or connect ({exc})") from None
         started = True
     try:
-        remote = ray.remote(max_retries=1)(run_task)
+        remote = ray.remote(max_retries=1)(_ray_task)
+        ref = ray.put(sweep)  # the sweep travels with the tasks, not as a path
         in_flight = {}
         queue = iter(tasks)
         for t in itertools.islice(queue, 4 * workers):
-            in_flight[remote.remote(path, *t)] = t
+            in_flight[remote.remote(ref, *t)] = t
         while in_flight:
             done, _ = ray.wait(list(in_flight), num_returns=1)
-            for ref in done:
-                t = in_flight.pop(ref)
+            for r in done:
+                t = in_flight.pop(r)
                 try:
-                    rows = ray.get(ref)
+                    rows = ray.get(r)
                 except Exception as exc:  # noqa: BLE001 - a lost task is an error row
-                    rows = [
-                        {
-                            "episode": t[0],
-                            "variant": t[1],
-                            "start_index": 0,
-                            "outcome": "error",
-                            "reason": f"{type(exc).__name__}: {exc}",
-                        }
-                    ]
+                    rows = error_rows(sweep, *t, f"{WORKER_DIED} (Ray: {type(exc).__name__})")
                 yield t, rows
                 nxt = next(queue, None)
                 if nxt is not None:
-                    in_flight[remote.remote(path, *nxt)] = nxt
+                    in_flight[remote.remote(ref, *nxt)] = nxt
     finally:
         if started:
             ray.shutdown()
+
+
+def _terminate(signum, frame):
+    raise SweepTerminated(f"stopped by signal {signum}")
 
 
 def run_sweep(
@@ -725,66 +839,106 @@ def run_sweep(
     backend: str = "process",
     address: str | None = None,
     progress: bool = True,
+    retry_errors: bool = False,
 ) -> dict:
-    """Run (or resume) a sweep; returns {"tasks", "new", "skipped", "wall_time", "csv"}."""
+    """Run (or resume) a sweep into the results folder ``out``.
+
+    ``retry_errors``: run every task that ended as an ``error`` row again (tasks whose worker
+    died are always run again). Returns {"tasks", "new_rows", "skipped", "wall_time", "csv",
+    "workers", "notes"}. Raises ApfMjError on bad options and on a folder that holds another
+    sweep, is locked by another sweep, or cannot be written; SweepTerminated on SIGTERM.
+    """
     sweep = load_sweep(path)
     spath = str(Path(sweep.path).resolve())
     n = sweep.episodes if episodes is None else episodes
-    if n < 1:
-        raise ApfMjError(f"--episodes: expected a whole number >= 1, got {n}")
-    workers = workers or os.cpu_count() or 1
-    out = Path(out)
-    csv_path = out / "episodes.csv"
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ApfMjError(f"--episodes: expected a whole number >= 1, got {n!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
+        raise ApfMjError(f"--workers: expected a whole number >= 1, got {workers!r}")
+    if workers is not None and workers < 1:
+        raise ApfMjError(f"--workers: expected a whole number >= 1, got {workers}")
+    if backend not in ("process", "ray"):
+        raise ApfMjError(f"--backend: expected 'process' or 'ray', got {backend!r}")
     cols = columns(sweep)
-    fh, done = _open_results(csv_path, cols)
-    (out / "sweep.json").write_text(
-        json.dumps(
-            {
-                "sweep": spath,
-                "name": sweep.name,
-                "episodes": n,
-                "seed": sweep.seed,
-                "mode": sweep.mode,
-                "variants": [sweep.variant_label(v) for v in range(len(sweep.variants))],
-            },
-            indent=2,
-        )
-    )
-    tasks = [(i, v) for i in range(n) for v in range(len(sweep.variants)) if (i, v) not in done]
-    skipped = n * len(sweep.variants) - len(tasks)
+    labels = sweep.labels()
+    nv = len(labels)
+    definition = {"format": results.FORMAT, **sweep.definition(), "columns": cols}
+    from .report import ALL_OUTCOMES
+
+    retry = frozenset({""} if retry_errors else {WORKER_DIED})
+    main_thread = hasattr(signal, "SIGTERM") and _is_main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
     t0 = time.perf_counter()
-    bar = _bar(len(tasks), progress)
+    bar = None
     ok = total = 0
     try:
-        if backend == "process":
-            results = (
-                _process_backend(spath, tasks, workers)
-                if workers > 1
-                else ((t, run_task(spath, *t)) for t in tasks)
+        with results.ResultsFolder(out, cols, definition, labels, ALL_OUTCOMES, retry=retry) as rf:
+            for note in rf.notes:
+                log.warning(note)
+            rf.write_meta(
+                n,
+                {
+                    "name": sweep.name,
+                    "sweep": spath,
+                    "seed": sweep.seed,
+                    "mode": sweep.mode,
+                    "apf_mj": definition["apf_mj"],
+                },
             )
-        elif backend == "ray":
-            results = _ray_backend(spath, tasks, workers, address)
-        else:
-            raise ApfMjError(f"--backend: expected 'process' or 'ray', got {backend!r}")
-        for _t, rows in results:
-            fh.write(_format_rows(rows, cols))
-            fh.flush()
-            total += len(rows)
-            ok += sum(r.get("outcome") == "reached" for r in rows)
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(success=f"{ok / max(total, 1):.1%}")
+            done = rf.done
+            skipped = sum(1 for (i, _v) in done if i < n)
+            todo = n * nv - skipped
+            tasks = ((i, v) for i in range(n) for v in range(nv) if (i, v) not in done)
+            cap = min(workers or os.cpu_count() or 1, max(todo, 1))
+            if backend == "process":
+                cap = min(cap, os.cpu_count() or 1)
+            if workers is not None and cap < workers and todo > 0:
+                log.warning(
+                    f"--workers {workers}: using {cap} ({todo} task(s) to run, "
+                    f"{os.cpu_count()} cores)"
+                )
+            workers = cap
+            bar = _bar(todo, progress)
+            if backend == "ray":
+                stream = _ray_backend(sweep, tasks, workers, address)
+            elif workers > 1:
+                stream = _process_backend(sweep, tasks, workers)
+            else:
+                key = _install(sweep)
+                stream = ((t, run_task(key, *t)) for t in tasks)
+            try:
+                for _t, rows in stream:
+                    rf.append(rows)
+                    total += len(rows)
+                    ok += sum(r.get("outcome") == "reached" for r in rows)
+                    if bar is not None:
+                        bar.update(1)
+                        bar.set_postfix(success=f"{ok / max(total, 1):.1%}")
+            finally:
+                close = getattr(stream, "close", None)
+                if close is not None:
+                    close()  # a generator backend stops its workers here
+            notes = rf.notes
     finally:
-        fh.close()
         if bar is not None:
             bar.close()
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
     return {
-        "tasks": len(tasks),
+        "tasks": todo,
         "new_rows": total,
         "skipped": skipped,
         "wall_time": time.perf_counter() - t0,
-        "csv": str(csv_path),
+        "csv": str(Path(out) / results.CSV_NAME),
+        "workers": workers,
+        "notes": notes,
     }
+
+
+def _is_main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 def _bar(total: int, enabled: bool):
