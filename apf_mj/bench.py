@@ -98,7 +98,10 @@ def _sweep_rate(workers: int, episodes: int) -> dict:
 
 
 def run_bench(*, repeats: int = 3, sweep_episodes: int = 20, sweeps: bool = True) -> dict:
-    """Every figure of ``apf-mj bench`` as one dict."""
+    """Every figure of ``apf-mj bench`` as one dict (repeats and sweep_episodes >= 1)."""
+    for name, v in (("repeats", repeats), ("sweep_episodes", sweep_episodes)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name}: expected a whole number >= 1, got {v!r}")
     out: dict = {
         "machine": {
             "cpu_count": os.cpu_count(),
@@ -168,15 +171,28 @@ def format_bench(b: dict) -> str:
     return "\n".join(lines)
 
 
+def _positive(text: str) -> int:
+    """An argparse type: a whole number >= 1."""
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return v
+
+
 def main(argv=None) -> int:
     import argparse
 
     ap = argparse.ArgumentParser(prog="apf-mj bench", description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="one JSON object")
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=_positive, default=3)
     ap.add_argument(
         "--sweep-episodes",
-        type=int,
+        type=_positive,
         default=20,
         help="problems of the sweep-throughput run (x2 variants)",
     )

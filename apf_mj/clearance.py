@@ -20,6 +20,9 @@ __all__ = ["CapsuleSamples", "ClearanceMonitor", "capsule_clearances", "min_clea
 class CapsuleSamples:
     """Points every ``spacing`` [m] along each capsule axis of ``kin``'s robot (>= 2 per capsule).
 
+    At most :attr:`MAX_PER_CAPSULE` samples per capsule (ValueError beyond: a spacing of 1e-9 m
+    would take gigabytes); the planner's ``sample_spacing`` >= 1 mm keeps the UR5 below 500.
+
     Attributes:
         capsule: capsule index of each sample, shape (m,).
         link: link (1..6) of each sample, shape (m,).
@@ -28,11 +31,23 @@ class CapsuleSamples:
         link_index: (6, w) indices into the samples of each link, padded with m (a sentinel).
     """
 
+    #: Largest number of samples along one capsule.
+    MAX_PER_CAPSULE = 10_000
+
     def __init__(self, kin: Kinematics, spacing: float):
+        spacing = float(spacing)
+        if not (np.isfinite(spacing) and spacing > 0):
+            raise ValueError(f"sample spacing: expected a finite number > 0 [m], got {spacing!r}")
         kin.update(np.zeros(6))
         segs = kin.capsule_segments()
         lengths = np.linalg.norm(segs[:, 1] - segs[:, 0], axis=1)
-        counts = np.maximum(2, np.ceil(lengths / spacing).astype(int) + 1)
+        wanted = np.ceil(lengths / spacing) + 1  # float: no int overflow for a tiny spacing
+        if wanted.max() > self.MAX_PER_CAPSULE:
+            raise ValueError(
+                f"sample spacing: {spacing!r} m puts {wanted.max():.3g} samples on a "
+                f"{lengths.max():.3f} m capsule, more than {self.MAX_PER_CAPSULE}"
+            )
+        counts = np.maximum(2, wanted.astype(int))
         self.kin = kin
         self.capsule = np.repeat(np.arange(len(counts)), counts)
         self._t = np.concatenate([np.linspace(0.0, 1.0, n) for n in counts])[:, None]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import io
 import sys
 from pathlib import Path
 
@@ -61,15 +62,46 @@ def _scene_summary(path: str) -> str:
     return "\n".join(lines)
 
 
+def _writing(path):
+    """A context in which an OSError becomes ``cannot write PATH: REASON`` (exit code 2)."""
+    import contextlib
+
+    from .errors import cannot_write
+
+    @contextlib.contextmanager
+    def ctx():
+        try:
+            yield
+        except OSError as exc:
+            raise cannot_write(path, exc) from None
+
+    return ctx()
+
+
+def _child(folder: Path, filename: str) -> Path:
+    """``folder / filename``, checked to stay in ``folder`` (filename comes from a scenario)."""
+    from .errors import ApfMjError
+
+    out = folder / filename
+    if Path(filename).name != filename or filename in ("", ".", "..") or out.parent != folder:
+        raise ApfMjError(f"{filename!r} is not a plain file name: it would leave {folder}")
+    return out
+
+
 def _cmd_scene(args) -> int:
+    from .errors import check_writable
+
+    out = Path(args.xml) if args.xml else None
+    if out is not None:
+        check_writable(out)  # before the work
     print(_scene_summary(args.scenario))
-    if args.xml:
+    if out is not None:
         from .scenario import load_scenario
         from .scene import build_scene
 
-        out = Path(args.xml)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(build_scene(load_scenario(args.scenario)).to_xml())
+        xml = build_scene(load_scenario(args.scenario)).to_xml()
+        with _writing(out):
+            out.write_text(xml)
         print(f"wrote {out}")
     return 0
 
@@ -163,15 +195,22 @@ def _run_scenario(path, args) -> list:
         from .errors import ScenarioError
 
         raise ScenarioError(path, "--start", f"an index below {len(starts)}", args.start)
+    from .errors import check_writable
+
     video = getattr(args, "video", None)
     plots = getattr(args, "plots", None)
     settings = _video_settings(args) if video else None
+    trajectory = getattr(args, "trajectory", None)
+    many = len(indices) > 1
+    # Every output can be written (folders made) before any episode runs.
+    if trajectory:
+        check_writable(trajectory)
+    if video:
+        check_writable(_numbered(Path(video), indices[0], many))
+    if plots:
+        check_writable(_child(Path(plots), f"{scenario.name}_joints.png"))
     scene = build_scene(scenario)
     results = []
-    trajectory = getattr(args, "trajectory", None)
-    if trajectory:
-        Path(trajectory).parent.mkdir(parents=True, exist_ok=True)
-    many = len(indices) > 1
     for n, i in enumerate(indices):
         result, traj = run_episode(
             scenario,
@@ -183,7 +222,8 @@ def _run_scenario(path, args) -> list:
         )
         results.append(result)
         if trajectory:
-            traj.write_csv(trajectory, episode=i, append=n > 0)
+            with _writing(trajectory):
+                traj.write_csv(trajectory, episode=i, append=n > 0)
         print(json.dumps(result.to_dict()) if args.json else format_result(result), flush=True)
         if video:
             from .render import write_video
@@ -200,9 +240,10 @@ def _run_scenario(path, args) -> list:
 
             out_dir = Path(plots) if plots else Path(video).parent
             stem = _numbered(
-                Path(video).with_suffix("") if video else Path(scenario.name), i, many
+                Path(video).with_suffix("") if video else _child(out_dir, scenario.name), i, many
             ).name
-            written = plot_episode(traj, result, scenario, out_dir, stem)
+            with _writing(out_dir):
+                written = plot_episode(traj, result, scenario, out_dir, stem)
             if not args.json:
                 print("  plots " + ", ".join(str(p) for p in written))
     return results
@@ -219,8 +260,8 @@ def _cmd_render(args) -> int:
     from .scenario import load_scenario
 
     if not args.video:
-        name = load_scenario(args.scenario).name
-        args.video = str(Path(args.out) / f"{name}.mp4")
+        name = load_scenario(args.scenario, _parse_overrides(args.set)).name
+        args.video = str(_child(Path(args.out), f"{name}.mp4"))
     args.json, args.trajectory, args.plots = False, None, None
     results = _run_scenario(args.scenario, args)
     return 0 if all(r.success for r in results) else 1
@@ -231,9 +272,15 @@ def _cmd_view(args) -> int:
     from .viewer import view_episode
 
     scenario = load_scenario(args.scenario, _parse_overrides(args.set))
+    start = args.start or 0
+    n_starts = len(scenario.start_configurations())
+    if not 0 <= start < n_starts:
+        from .errors import ScenarioError
+
+        raise ScenarioError(args.scenario, "--start", f"an index below {n_starts}", start)
     result = view_episode(
         scenario,
-        args.start or 0,
+        start,
         mode="kinematic" if args.kinematic else "physics",
         realtime=args.realtime,
     )
@@ -241,23 +288,47 @@ def _cmd_view(args) -> int:
     return 0 if result.success else 1
 
 
+def _log_to_stderr() -> None:
+    """Notes and warnings of the library (logger ``apf_mj``) as ``apf-mj: note: ...`` lines."""
+    import logging
+
+    logger = logging.getLogger("apf_mj")
+    if not any(getattr(h, "_apf_mj_cli", False) for h in logger.handlers):
+        h = logging.StreamHandler(sys.stderr)
+        h.setFormatter(logging.Formatter("apf-mj: note: %(message)s"))
+        h._apf_mj_cli = True
+        logger.addHandler(h)
+        logger.setLevel(logging.INFO)
+
+
 def _cmd_sweep(args) -> int:
     from .report import write_report
-    from .sweep import load_sweep, read_rows, replay, run_sweep
+    from .sweep import SweepTerminated, load_sweep, read_rows, replay, run_sweep
 
-    info = run_sweep(
-        args.sweep,
-        args.out,
-        workers=args.workers,
-        episodes=args.episodes,
-        backend=args.backend,
-        address=args.address,
-        progress=not args.quiet,
-    )
+    _log_to_stderr()
+    try:
+        info = run_sweep(
+            args.sweep,
+            args.out,
+            workers=args.workers,
+            episodes=args.episodes,
+            backend=args.backend,
+            address=args.address,
+            progress=not args.quiet,
+            retry_errors=args.retry_errors,
+        )
+    except (SweepTerminated, KeyboardInterrupt) as exc:
+        print(
+            f"apf-mj: sweep stopped ({exc or 'interrupted'}); the finished episodes are kept in "
+            f"{Path(args.out) / 'episodes.csv'}: run the same command to resume",
+            file=sys.stderr,
+        )
+        return 143 if isinstance(exc, SweepTerminated) else 130
     rate = info["tasks"] / info["wall_time"] if info["wall_time"] > 0 else float("nan")
     print(
         f"{info['tasks']} tasks ({info['new_rows']} episodes) in {info['wall_time']:.1f} s "
-        f"({rate:.2f} tasks/s); {info['skipped']} already done; rows in {info['csv']}"
+        f"({rate:.2f} tasks/s, {info['workers']} workers); {info['skipped']} already done; "
+        f"rows in {info['csv']}"
     )
     summary = write_report(args.out)
     _print_summary(summary)
@@ -327,16 +398,59 @@ def _cmd_demo(args) -> int:
     return 0 if ok else 1
 
 
-def _add_video_options(s) -> None:
-    from .render import PRESETS
-    from .scene import CAMERAS
+def _int_option(low: int, high: int | None = None):
+    """An argparse type: a whole number in [low, high] (no upper bound when high is None)."""
+    what = f"a whole number >= {low}" if high is None else f"a whole number in [{low}, {high}]"
 
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if v < low or (high is not None and v > high):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {v}")
+        return v
+
+    parse.__name__ = what
+    return parse
+
+
+def _float_option(low: float, high: float):
+    """An argparse type: a finite number in [low, high]."""
+    what = f"a number in [{low:g}, {high:g}]"
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not low <= v <= high:  # also NaN
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text}")
+        return v
+
+    parse.__name__ = what
+    return parse
+
+
+def _add_video_options(s) -> None:
+    from .render import FPS_RANGE, HEIGHT_RANGE, PRESETS, SPEED_RANGE, WIDTH_RANGE
+    from .scene import CAMERAS, OFFSCREEN_SIZE
+
+    width = (WIDTH_RANGE[0], min(WIDTH_RANGE[1], OFFSCREEN_SIZE[0]))
+    height = (HEIGHT_RANGE[0], min(HEIGHT_RANGE[1], OFFSCREEN_SIZE[1]))
     g = s.add_argument_group("video")
     g.add_argument("--camera", default="three_quarter", choices=CAMERAS)
-    g.add_argument("--width", type=int, default=640)
-    g.add_argument("--height", type=int, default=480)
-    g.add_argument("--fps", type=int, default=30, help="frames per second of the file")
-    g.add_argument("--speed", type=float, default=1.0, help="playback speed (2 = twice as fast)")
+    g.add_argument("--width", type=_int_option(*width), default=640, help="[px] %(type)s")
+    g.add_argument("--height", type=_int_option(*height), default=480, help="[px] %(type)s")
+    g.add_argument(
+        "--fps", type=_int_option(*FPS_RANGE), default=30, help="frames per second of the file"
+    )
+    g.add_argument(
+        "--speed",
+        type=_float_option(*SPEED_RANGE),
+        default=1.0,
+        help="playback speed (2 = twice as fast), %(type)s",
+    )
     g.add_argument(
         "--preset",
         default="fast",
@@ -346,9 +460,11 @@ def _add_video_options(s) -> None:
 
 
 def _cmd_model(args) -> int:
-    from .robot import write_model
+    from .robot import MODEL_PATH, write_model
 
-    print(f"wrote {write_model(args.out) if args.out else write_model()}")
+    out = Path(args.out) if args.out else MODEL_PATH
+    with _writing(out):
+        print(f"wrote {write_model(out)}")
     return 0
 
 
@@ -373,7 +489,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="one JSON object per episode (a line each)")
     s.add_argument("--trajectory", metavar="FILE.csv", help="write the time series as CSV")
     s.add_argument("--kinematic", action="store_true", help="planner only, no physics")
-    s.add_argument("--start", type=int, help="run only this start configuration (an index)")
+    s.add_argument(
+        "--start", type=_int_option(0), help="run only this start configuration (an index)"
+    )
     s.add_argument(
         "--set",
         action="append",
@@ -390,29 +508,45 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="videos", help="folder for NAME.mp4 (default videos/)")
     s.add_argument("--video", metavar="FILE.mp4", help="the file instead of OUT/NAME.mp4")
     s.add_argument("--kinematic", action="store_true")
-    s.add_argument("--start", type=int)
+    s.add_argument("--start", type=_int_option(0))
     s.add_argument("--set", action="append", metavar="KEY=VALUE")
     _add_video_options(s)
     s.set_defaults(func=_cmd_render)
 
     s = sub.add_parser("view", help="run an episode live in MuJoCo's viewer (needs a display)")
     s.add_argument("scenario")
-    s.add_argument("--start", type=int)
+    s.add_argument("--start", type=_int_option(0))
     s.add_argument("--kinematic", action="store_true")
-    s.add_argument("--realtime", type=float, default=1.0, help="speed relative to real time")
+    s.add_argument(
+        "--realtime",
+        type=_float_option(1e-3, 1e3),
+        default=1.0,
+        help="speed relative to real time, %(type)s",
+    )
     s.add_argument("--set", action="append", metavar="KEY=VALUE")
     s.set_defaults(func=_cmd_view)
 
     s = sub.add_parser("sweep", help="run (or resume) a scenario sweep")
     s.add_argument("sweep", help="sweep file (or the name of one in scenarios/)")
     s.add_argument("--out", required=True, help="results folder (episodes.csv, report.md)")
-    s.add_argument("--workers", type=int, help="worker processes (default: the core count)")
-    s.add_argument("--episodes", type=int, help="override the file's number of problems")
+    s.add_argument(
+        "--workers",
+        type=_int_option(1),
+        help="worker processes (default and cap: the core count; never more than the tasks)",
+    )
+    s.add_argument(
+        "--episodes", type=_int_option(1), help="override the file's number of problems (resumable)"
+    )
     s.add_argument("--backend", default="process", choices=("process", "ray"))
-    s.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
+    s.add_argument("--address", help="Ray cluster address HOST:PORT (default: a local Ray)")
+    s.add_argument(
+        "--retry-errors",
+        action="store_true",
+        help="run tasks that ended as error rows again (those of a dead worker always are)",
+    )
     s.add_argument(
         "--video-failures",
-        type=int,
+        type=_int_option(0),
         default=0,
         metavar="K",
         help="render the first K failed episodes to OUT/videos/",
@@ -426,8 +560,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("bench", help="speed figures: planner steps, episodes, sweeps")
     s.add_argument("--json", action="store_true")
-    s.add_argument("--repeats", type=int, default=3)
-    s.add_argument("--sweep-episodes", type=int, default=20)
+    s.add_argument("--repeats", type=_int_option(1), default=3)
+    s.add_argument("--sweep-episodes", type=_int_option(1), default=20)
     s.add_argument("--no-sweep", action="store_true")
     s.set_defaults(func=_cmd_bench)
 
@@ -442,13 +576,35 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _error(msg: str) -> int:
+    """Print ``apf-mj: error: MSG`` as one line on stderr; exit code 2."""
+    print("apf-mj: error: " + " ".join(str(msg).split()), file=sys.stderr)
+    return 2
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return code
+    except BrokenPipeError as exc:
+        if exc.filename is not None:  # a file, not stdout
+            return _error(f"cannot write {exc.filename}: {exc.strerror}")
+        # The reader of stdout hung up (`apf-mj ... | head -1`): stop quietly. Python's docs:
+        # point stdout at devnull, so that the flush at exit does not fail again.
+        import os
+
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+            pass
+        return 1
     except ApfMjError as exc:
-        print(f"apf-mj: error: {exc}", file=sys.stderr)
-        return 2
+        return _error(str(exc))
+    except OSError as exc:  # a write the commands did not wrap (their messages name the path)
+        where = f"{exc.filename}: " if exc.filename is not None else ""
+        return _error(f"{where}{exc.strerror or exc}")
     except KeyboardInterrupt:
         return 130
 

@@ -9,7 +9,11 @@ tracks it and MuJoCo's contact sensors judge whether the motion touched an obsta
 ``mode="kinematic"`` skips the physics: the arm is put at each planned configuration and MuJoCo
 only runs collision detection (``mj_forward``) there. Both modes record the same metrics.
 
-Faults are outcomes, never exceptions: see :data:`OUTCOMES`.
+Faults are outcomes, never exceptions: see :data:`OUTCOMES`. The simulation has ``diverged`` when
+MuJoCo warns (NaN or runaway state), or, checked after every control tick and before the contact
+verdict (a blown-up arm flails into everything), when the state is non-finite, a joint moves
+faster than :data:`MAX_JOINT_SPEED` (100 rad/s; a UR5 joint manages about 3) or the measured arm
+is more than :data:`MAX_TRACKING_ERROR` (1 rad) from the planner's target.
 """
 
 from __future__ import annotations
@@ -41,6 +45,10 @@ OUTCOMES = (
     "unreachable",
 )
 MODES = ("physics", "kinematic")
+#: [rad/s] a joint faster than this means the physics blew up (a UR5 joint does about 3 rad/s).
+MAX_JOINT_SPEED = 100.0
+#: [rad] a measured joint this far from the planner's target has diverged.
+MAX_TRACKING_ERROR = 1.0
 
 
 @dataclass
@@ -241,10 +249,27 @@ def run_episode(
                 st["first"] = float(data.time)
         st["floor"] += scene.floor_contacts(data)
 
-    def diverged() -> bool:
-        # MuJoCo's own checks (mj_checkPos/Vel/Acc) turn NaN or runaway states into warnings;
-        # the state itself is checked only in kinematic mode, where nothing steps.
-        return _warnings(data) > warn0 or (mode != "physics" and not np.isfinite(data.qpos).all())
+    def diverged(target) -> str | None:
+        """Why the simulation has diverged (a reason), or None. Before the contact verdict."""
+        # MuJoCo's own checks (mj_checkPos/Vel/Acc) turn NaN or runaway (> 1e10) states into
+        # warnings; a blow-up below that is caught by the state itself.
+        if _warnings(data) > warn0:
+            return "simulation diverged (MuJoCo warning: NaN or runaway state)"
+        if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
+            return "simulation diverged (NaN or infinite state)"
+        if mode != "physics":
+            return None
+        err = float(np.abs(np.asarray(target) - data.qpos[adr]).max())
+        st["track"] = max(st["track"], err)
+        speed = float(np.abs(data.qvel).max())
+        if speed > MAX_JOINT_SPEED:
+            return f"simulation diverged (joint speed {speed:.3g} rad/s > {MAX_JOINT_SPEED:g})"
+        if err > MAX_TRACKING_ERROR:
+            return (
+                f"simulation diverged (tracking error {err:.3g} rad > {MAX_TRACKING_ERROR:g}: "
+                "the arm does not follow the planner)"
+            )
+        return None
 
     def observe(target) -> bool:
         q = data.qpos[adr]
@@ -320,8 +345,9 @@ def run_episode(
             data.time += sim.control_period
             mujoco.mj_forward(model, data)
             sense(target)
-        if diverged():
-            outcome, reason = "diverged", "simulation diverged (NaN state or MuJoCo warning)"
+        why = diverged(target)
+        if why is not None:
+            outcome, reason = "diverged", why
             break
         if not observe(target):
             outcome, reason = "step_budget", "stopped by the caller"
@@ -343,9 +369,13 @@ def run_episode(
             for _ in range(substeps):
                 mujoco.mj_step(model, data)
                 sense(target)
+            why = diverged(target)
+            if why is not None:
+                outcome, reason = "diverged", why + " while settling"
+                break
             if not observe(target):
                 break
-        if st["contacts"] or st["floor"]:
+        if outcome == "reached" and (st["contacts"] or st["floor"]):
             outcome = "collision"
             reason = "contact while settling"
     return result(outcome, reason, steps, planner, timings)

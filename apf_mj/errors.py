@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["ApfMjError", "ScenarioError"]
+__all__ = ["ApfMjError", "ScenarioError", "cannot_write", "check_writable"]
+
+_MAX_GOT = 200  # [characters] of the offending value shown in a message
 
 
 class ApfMjError(Exception):
@@ -29,5 +31,45 @@ class ScenarioError(ApfMjError):
         where = self.path if self.path is not None else "<scenario>"
         msg = f"{where}: key '{key}': expected {expected}"
         if got is not None:
-            msg += f", got {got!r}"
+            shown = repr(got)
+            if len(shown) > _MAX_GOT:  # one line, not a megabyte
+                shown = shown[: _MAX_GOT - 3] + "..."
+            msg += f", got {shown}"
         super().__init__(msg)
+
+
+def _reason(exc: BaseException) -> str:
+    """Why a write failed, in a few words."""
+    if isinstance(exc, (FileExistsError, NotADirectoryError)):
+        return "a part of the path is a file, not a folder"
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    lines = [x.strip() for x in str(exc).splitlines() if x.strip()]
+    return lines[-1] if lines else type(exc).__name__
+
+
+def cannot_write(path, exc: BaseException, cls: type[ApfMjError] = ApfMjError) -> ApfMjError:
+    """The error ``cannot write PATH: REASON`` for a failed write of ``path``."""
+    return cls(f"cannot write {path}: {_reason(exc)}")
+
+
+def check_writable(path, cls: type[ApfMjError] = ApfMjError) -> None:
+    """Make ``path``'s folder and check that ``path`` can be created there, before any work.
+
+    Leaves no file behind (an existing one is kept as it is).
+
+    Raises:
+        cls: ``cannot write PATH: REASON`` (a parent is a file, read-only, no space, ...).
+    """
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.is_dir():
+            raise IsADirectoryError(21, "it is a folder")
+        existed = path.exists()
+        with open(path, "ab"):
+            pass
+        if not existed:
+            path.unlink()
+    except OSError as exc:
+        raise cannot_write(path, exc, cls) from None

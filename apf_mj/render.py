@@ -23,7 +23,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .errors import ApfMjError
+from .errors import ApfMjError, cannot_write, check_writable
 from .kinematics import Kinematics
 from .scene import CAMERAS, Scene
 
@@ -39,6 +39,14 @@ __all__ = [
 
 PRESETS = ("fast", "quality")
 CONTACT_RGBA = (1.0, 0.0, 0.0, 1.0)
+#: Bounds of :class:`VideoSettings` (the scene's offscreen buffer, 1920x1080, may be smaller).
+WIDTH_RANGE = (16, 7680)  # [px]
+HEIGHT_RANGE = (16, 4320)  # [px]
+FPS_RANGE = (1, 240)
+SPEED_RANGE = (0.01, 100.0)
+PATH_POINTS_RANGE = (2, 10_000)
+#: Most frames of one clip (about 55 min at 30 frames/s); a longer one is an error (raise speed).
+MAX_FRAMES = 100_000
 
 
 class RenderError(ApfMjError):
@@ -47,7 +55,12 @@ class RenderError(ApfMjError):
 
 @dataclass(frozen=True)
 class VideoSettings:
-    """How an episode becomes a clip."""
+    """How an episode becomes a clip.
+
+    Bounds: width in [16, 7680], height in [16, 4320] (and within the scene's offscreen buffer,
+    checked when rendering), fps in [1, 240], speed in [0.01, 100], max_path_points in
+    [2, 10000]; ValueError naming the field otherwise.
+    """
 
     camera: str = "three_quarter"  # one of apf_mj.scene.CAMERAS
     width: int = 640  # [px]
@@ -63,12 +76,19 @@ class VideoSettings:
             raise ValueError(f"camera: expected one of {list(CAMERAS)}, got {self.camera!r}")
         if self.preset not in PRESETS:
             raise ValueError(f"preset: expected one of {list(PRESETS)}, got {self.preset!r}")
-        for name in ("width", "height", "fps"):
+        for name, (lo, hi) in (
+            ("width", WIDTH_RANGE),
+            ("height", HEIGHT_RANGE),
+            ("fps", FPS_RANGE),
+            ("max_path_points", PATH_POINTS_RANGE),
+        ):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 16 and name != "fps" or v < 1:
-                raise ValueError(f"{name}: expected a positive whole number, got {v!r}")
-        if not (math.isfinite(self.speed) and self.speed > 0):
-            raise ValueError(f"speed: expected a number > 0, got {self.speed!r}")
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise ValueError(f"{name}: expected a whole number in [{lo}, {hi}], got {v!r}")
+        lo, hi = SPEED_RANGE
+        v = self.speed
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+            raise ValueError(f"speed: expected a number in [{lo:g}, {hi:g}], got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -164,10 +184,21 @@ def _overlay(frame: np.ndarray, lines: list[str]) -> np.ndarray:
 
 
 def frame_ticks(times: np.ndarray, settings: VideoSettings) -> np.ndarray:
-    """Index of the recorded tick shown in each video frame, shape (nframes,)."""
+    """Index of the recorded tick shown in each video frame, shape (nframes,).
+
+    Raises:
+        RenderError: more than :data:`MAX_FRAMES` frames.
+    """
     times = np.asarray(times, dtype=float)
     duration = times[-1] - times[0]
-    n = max(1, int(math.floor(duration / settings.speed * settings.fps)) + 1)
+    frames = duration / settings.speed * settings.fps
+    if not frames < MAX_FRAMES:  # also NaN
+        raise RenderError(
+            f"a clip of {duration:.1f} s simulated at speed {settings.speed:g} and "
+            f"{settings.fps} frames/s has {frames:.3g} frames, more than {MAX_FRAMES}; "
+            "raise the speed or lower the fps"
+        )
+    n = max(1, int(math.floor(frames)) + 1)
     t = times[0] + np.arange(n) * settings.speed / settings.fps
     return np.clip(np.searchsorted(times, t - 1e-9), 0, len(times) - 1)
 
@@ -330,18 +361,62 @@ def write_video(
     result=None,
     progress: bool = True,
 ) -> RenderStats:
-    """Render a recorded episode to an H.264 MP4 at ``path``; returns frames and timing."""
+    """Render a recorded episode to an H.264 MP4 at ``path``; returns frames and timing.
+
+    Raises:
+        RenderError: rendering is impossible, or ``path`` cannot be written ("cannot write PATH:
+            REASON": a missing or read-only folder, a full disk, ffmpeg failing).
+    """
     import mediapy
 
     _ffmpeg()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    check_writable(path, RenderError)
+    times = traj.arrays()["time"]
+    if len(times):
+        frame_ticks(times, settings)  # too many frames: say so before ffmpeg starts
     t0 = time.perf_counter()
     n = 0
-    with mediapy.VideoWriter(
+    frames = render_frames(scene, traj, settings, result=result, progress=progress)
+    writer = mediapy.VideoWriter(
         path, shape=(settings.height, settings.width), fps=settings.fps, codec="h264"
-    ) as writer:
-        for frame in render_frames(scene, traj, settings, result=result, progress=progress):
-            writer.add_image(frame)
+    )
+    try:
+        writer.__enter__()
+    except (OSError, RuntimeError) as exc:
+        raise _cannot_write(path, exc) from None
+    try:
+        for frame in frames:
+            try:
+                writer.add_image(frame)
+            except (OSError, RuntimeError) as exc:  # ffmpeg died: a full disk, ...
+                raise _cannot_write(path, _ffmpeg_error(writer, exc)) from None
             n += 1
+    except BaseException:
+        frames.close()
+        try:
+            writer.close()
+        except Exception:  # the first error is the one to report
+            pass
+        raise
+    try:
+        writer.close()
+    except (OSError, RuntimeError) as exc:
+        raise _cannot_write(path, exc) from None
     return RenderStats(n, time.perf_counter() - t0, str(path))
+
+
+def _cannot_write(path, exc: BaseException) -> RenderError:
+    return cannot_write(path, exc, RenderError)
+
+
+def _ffmpeg_error(writer, exc: BaseException) -> BaseException:
+    """ffmpeg's own message when its pipe broke (it exited), else ``exc``."""
+    if isinstance(exc, BrokenPipeError):
+        try:
+            writer.close()
+        except RuntimeError as err:
+            return err
+        except Exception:
+            pass
+    return exc

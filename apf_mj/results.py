@@ -521,4 +521,3 @@ class ResultsFolder:
         if self._lock_fd is not None:
             os.close(self._lock_fd)  # closing releases the flock
             self._lock_fd = None
-

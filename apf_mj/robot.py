@@ -25,6 +25,7 @@ from .dh import UR5_DH, DHTable
 
 __all__ = [
     "JOINT_NAMES",
+    "JOINT_RANGES",
     "LINK_NAMES",
     "HOME_Q",
     "UR5_CAPSULES",
@@ -52,6 +53,8 @@ MODEL_PATH = Path(__file__).resolve().parents[1] / "models" / "ur5.xml"
 _MASSES = (3.7, 8.393, 2.33, 1.219, 1.219, 0.1879)  # [kg], links 1..6
 _BASE_MASS = 4.0
 _RANGES = ((-2 * np.pi, 2 * np.pi),) * 2 + ((-np.pi, np.pi),) + ((-2 * np.pi, 2 * np.pi),) * 3
+#: (low, high) [rad] of each joint, in JOINT_NAMES order: the model's joint and servo ranges.
+JOINT_RANGES: tuple[tuple[float, float], ...] = tuple((float(lo), float(hi)) for lo, hi in _RANGES)
 _KP = (11000.0, 11000.0, 3500.0, 560.0, 560.0, 560.0)  # [N m / rad]
 _KV = (840.0, 840.0, 110.0, 17.0, 17.0, 17.0)  # [N m s / rad]
 _FORCE = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)  # [N m]

@@ -6,7 +6,21 @@ be numbers or short expressions of ``pi`` (``"-pi/1.7"``, ``"4*pi/3"``), as the 
 See ``README.md`` ("Scenario files") for every key.
 
 Every bad input raises :class:`~apf_mj.errors.ScenarioError` naming the file, the key and what was
-expected; the command line prints that one line and exits with code 2.
+expected; the command line prints that one line and exits with code 2. Values are bounded so that
+whatever loads also runs (``apf-mj check`` rejects what ``apf-mj run`` could not use):
+
+* ``name``: a plain file name (it names output files): letters, digits, ``_ . -``, at most
+  100 characters, starting with a letter or digit, no ``..``;
+* joint angles (``start.q``, ``start.q_list``, ``goal.q``) within the joint ranges
+  (:data:`apf_mj.robot.JOINT_RANGES`); at most :data:`MAX_STARTS` starts;
+* positions and obstacle centres within +-100 m per coordinate; radii, lengths and the gantry wall
+  in [1e-4, 100] m; ``segments`` in [3, 256]; euler angles within +-4 pi; at most
+  :data:`MAX_OBSTACLES` obstacles; a start pose must have an IK solution (and ``ik`` index one);
+* angle expressions at most :data:`MAX_EXPRESSION_LENGTH` characters, nested at most
+  :data:`MAX_EXPRESSION_DEPTH` deep, with a finite real value;
+* the planner and simulation settings within :mod:`apf_mj.settings`' bounds, and an episode
+  within its budget of physics steps and simulated time
+  (:func:`apf_mj.settings.episode_budget_fault`).
 """
 
 from __future__ import annotations
@@ -14,6 +28,7 @@ from __future__ import annotations
 import ast
 import math
 import operator
+import re
 import sys
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -23,8 +38,10 @@ import numpy as np
 
 from .errors import ScenarioError
 from .obstacles import Gantry, Obstacle, Sphere
+from .obstacles.base import MAX_COORDINATE, MAX_SIZE, MIN_SIZE
+from .robot import JOINT_NAMES, JOINT_RANGES
 from .rotations import euler_zyx_to_matrix, matrix_to_euler_zyx, matrix_to_quat
-from .settings import PlannerSettings, SimulationSettings
+from .settings import PlannerSettings, SimulationSettings, episode_budget_fault
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -32,6 +49,11 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 __all__ = [
+    "MAX_EXPRESSION_DEPTH",
+    "MAX_EXPRESSION_LENGTH",
+    "MAX_OBSTACLES",
+    "MAX_STARTS",
+    "NAME_PATTERN",
     "SCENARIO_DIR",
     "Pose",
     "Reader",
@@ -48,6 +70,16 @@ __all__ = [
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 ROBOTS = ("ur5",)
 IK_CHOICES = ("all",)
+#: A scenario name is used as a file name (``videos/NAME.mp4``): a plain one, no folders.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
+#: Longest angle expression [characters] and deepest nesting of its operators.
+MAX_EXPRESSION_LENGTH = 200
+MAX_EXPRESSION_DEPTH = 32
+#: Most obstacles in a scenario, and most start configurations in a q_list.
+MAX_OBSTACLES = 100
+MAX_STARTS = 1000
+#: Largest |euler angle| [rad] of a pose: two turns either way.
+MAX_EULER = 4 * math.pi
 
 
 @dataclass(frozen=True)
@@ -145,26 +177,60 @@ _OPS = {
 
 
 def parse_angle(text: str) -> float:
-    """Evaluate a number or an arithmetic expression of ``pi`` ("-pi/1.7", "4*pi/3") [rad]."""
+    """Evaluate a number or an arithmetic expression of ``pi`` ("-pi/1.7", "4*pi/3") [rad].
 
-    def ev(node):
+    At most :data:`MAX_EXPRESSION_LENGTH` characters and :data:`MAX_EXPRESSION_DEPTH` nested
+    operators; the value (and every intermediate one) must be a finite real number.
+
+    Raises:
+        ValueError: anything else, with a one-line message.
+    """
+    if not isinstance(text, str):
+        raise ValueError(f"expected a string, got {type(text).__name__}")
+    text = text.strip()
+    shown = text if len(text) <= 40 else text[:37] + "..."
+    if len(text) > MAX_EXPRESSION_LENGTH:
+        raise ValueError(
+            f"an expression of at most {MAX_EXPRESSION_LENGTH} characters, got {len(text)}: "
+            f"{shown!r}"
+        )
+
+    def real(x) -> float:
+        if not isinstance(x, float) or not math.isfinite(x):  # (-1)**0.5 is complex
+            raise ValueError(shown)
+        return x
+
+    def ev(node, depth: int) -> float:
+        if depth > MAX_EXPRESSION_DEPTH:
+            raise ValueError(shown)
         if isinstance(node, ast.Expression):
-            return ev(node.body)
+            return ev(node.body, depth)
         if isinstance(node, ast.Constant) and type(node.value) in (int, float):
-            return float(node.value)
+            return real(float(node.value))
         if isinstance(node, ast.Name) and node.id == "pi":
             return math.pi
         if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
-            return _OPS[type(node.op)](ev(node.left), ev(node.right))
+            a, b = ev(node.left, depth + 1), ev(node.right, depth + 1)
+            return real(_OPS[type(node.op)](a, b))
         if isinstance(node, ast.UnaryOp) and type(node.op) in _OPS:
-            return _OPS[type(node.op)](ev(node.operand))
-        raise ValueError(text)
+            return real(_OPS[type(node.op)](ev(node.operand, depth + 1)))
+        raise ValueError(shown)
 
     try:
-        value = ev(ast.parse(text.strip(), mode="eval"))
-    except (SyntaxError, ValueError, ZeroDivisionError, TypeError, OverflowError):
-        raise ValueError(f"cannot read {text!r} as a number or an expression of pi") from None
-    return float(value)
+        return ev(ast.parse(text, mode="eval"), 0)
+    except (
+        SyntaxError,
+        ValueError,
+        ZeroDivisionError,
+        TypeError,
+        OverflowError,
+        RecursionError,
+        MemoryError,
+    ):
+        raise ValueError(
+            f"cannot read {shown!r} as a finite number or an expression of pi (operators "
+            f"+ - * / **, at most {MAX_EXPRESSION_DEPTH} deep)"
+        ) from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -192,7 +258,17 @@ class Reader:
             if k not in allowed:
                 self.fail(f"{prefix}{k}", f"one of {sorted(allowed)} in {where} (unknown key)")
 
-    def number(self, value: Any, key: str, *, angle: bool = False, positive: bool = False) -> float:
+    def number(
+        self,
+        value: Any,
+        key: str,
+        *,
+        angle: bool = False,
+        positive: bool = False,
+        bounds: tuple[float, float] | None = None,
+        unit: str = "",
+    ) -> float:
+        """A finite float; with ``bounds`` (lo, hi), within them (both included)."""
         if isinstance(value, bool):
             self.fail(key, "a number", value)
         if angle and isinstance(value, str):
@@ -202,17 +278,51 @@ class Reader:
                 self.fail(key, f"a number ({exc})")
         if not isinstance(value, (int, float)):
             self.fail(key, "a number" + (" or an expression of pi" if angle else ""), value)
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # a TOML integer cannot overflow, but one built in code can
+            self.fail(key, "a finite number", value)
         if not math.isfinite(value):
             self.fail(key, "a finite number", value)
         if positive and value <= 0:
             self.fail(key, "a number > 0", value)
+        if bounds is not None and not bounds[0] <= value <= bounds[1]:
+            self.fail(key, f"a number in [{bounds[0]:g}, {bounds[1]:g}]{unit}", value)
         return value
 
-    def vector(self, value: Any, key: str, n: int, *, angle: bool = False) -> tuple[float, ...]:
+    def vector(
+        self,
+        value: Any,
+        key: str,
+        n: int,
+        *,
+        angle: bool = False,
+        bounds: tuple[float, float] | None = None,
+        unit: str = "",
+    ) -> tuple[float, ...]:
         if not isinstance(value, list) or len(value) != n:
             self.fail(key, f"a list of {n} numbers", value)
-        return tuple(self.number(v, f"{key}[{i}]", angle=angle) for i, v in enumerate(value))
+        return tuple(
+            self.number(v, f"{key}[{i}]", angle=angle, bounds=bounds, unit=unit)
+            for i, v in enumerate(value)
+        )
+
+    def joints(self, value: Any, key: str) -> tuple[float, ...]:
+        """Six joint angles [rad], each within its joint's range (robot.JOINT_RANGES)."""
+        q = self.vector(value, key, 6, angle=True)
+        for i, (v, (lo, hi)) in enumerate(zip(q, JOINT_RANGES)):
+            if not lo <= v <= hi:
+                self.fail(
+                    f"{key}[{i}]",
+                    f"an angle within the {JOINT_NAMES[i]} joint range [{lo:.4f}, {hi:.4f}] rad "
+                    f"({lo / math.pi:g} pi to {hi / math.pi:g} pi)",
+                    v,
+                )
+        return q
+
+
+_POSITION = (-MAX_COORDINATE, MAX_COORDINATE)
+_SIZE = (MIN_SIZE, MAX_SIZE)
 
 
 def _read_pose(
@@ -231,21 +341,24 @@ def _read_pose(
     if has_q:
         if not allow_q:
             r.fail(f"{prefix}q", "no joint angles here")
-        return None, r.vector(d["q"], f"{prefix}q", 6, angle=True)
+        return None, r.joints(d["q"], f"{prefix}q")
     if not has_pos:
         r.fail(f"{prefix}position", "a list of 3 numbers [m] (or q, joint angles [rad])")
     if not rot_keys:
         r.fail(f"{prefix}euler_zyx", "the orientation: euler_zyx = [yaw, pitch, roll] or quat")
-    position = r.vector(d["position"], f"{prefix}position", 3)
+    position = r.vector(d["position"], f"{prefix}position", 3, bounds=_POSITION, unit=" m")
     if rot_keys[0] == "euler_zyx":
-        e = r.vector(d["euler_zyx"], f"{prefix}euler_zyx", 3, angle=True)
+        e = r.vector(
+            d["euler_zyx"], f"{prefix}euler_zyx", 3, angle=True, bounds=(-MAX_EULER, MAX_EULER)
+        )
         quat = matrix_to_quat(euler_zyx_to_matrix(*e))
     else:
         qv = np.array(r.vector(d["quat"], f"{prefix}quat", 4))
-        norm = float(np.linalg.norm(qv))
-        if norm < 1e-9:
+        big = float(np.abs(qv).max())  # scale first: |(1e308, 1e308, 0, 0)| overflows
+        if not big > 0.0:
             r.fail(f"{prefix}quat", "a non-zero quaternion (w, x, y, z)", d["quat"])
-        quat = qv / norm
+        qv = qv / big
+        quat = qv / float(np.linalg.norm(qv))
     return Pose(position, tuple(float(x) for x in quat)), None
 
 
@@ -261,7 +374,7 @@ def _read_obstacle(r: Reader, d: Any, key: str) -> Obstacle:
             {"axis": 3, "segments": "int"},
         ),
     }
-    if kind not in specs:
+    if not isinstance(kind, str) or kind not in specs:
         r.fail(f"{key}.type", f"one of {sorted(specs)}", kind)
     cls, required, optional = specs[kind]
     allowed = {"type", "name", *required, *optional}
@@ -273,11 +386,14 @@ def _read_obstacle(r: Reader, d: Any, key: str) -> Obstacle:
                 r.fail(f"{key}.{k}", f"a value for the {kind} (it is missing)")
             continue
         if n == "int":
-            if isinstance(d[k], bool) or not isinstance(d[k], int):
-                r.fail(f"{key}.{k}", "a whole number", d[k])
+            lo, hi = Gantry.MIN_SEGMENTS, Gantry.MAX_SEGMENTS
+            if isinstance(d[k], bool) or not isinstance(d[k], int) or not lo <= d[k] <= hi:
+                r.fail(f"{key}.{k}", f"a whole number in [{lo}, {hi}]", d[k])
             kwargs[k] = d[k]
         elif n is None:
-            kwargs[k] = r.number(d[k], f"{key}.{k}", positive=True)
+            kwargs[k] = r.number(d[k], f"{key}.{k}", positive=True, bounds=_SIZE, unit=" m")
+        elif k == "center":
+            kwargs[k] = r.vector(d[k], f"{key}.{k}", n, bounds=_POSITION, unit=" m")
         else:
             kwargs[k] = r.vector(d[k], f"{key}.{k}", n)
     if kind == "gantry" and kwargs["bore_radius"] >= kwargs["outer_radius"]:
@@ -289,7 +405,10 @@ def _read_obstacle(r: Reader, d: Any, key: str) -> Obstacle:
     try:
         return cls(**kwargs)
     except ValueError as exc:
-        r.fail(key, f"a valid {kind} ({exc})")
+        # The obstacle classes name the field ("Gantry.axis must be ..."): name the key too.
+        m = re.match(r"(?:Sphere|Gantry)\.(\w+) ", str(exc))
+        field_key = f"{key}.{m.group(1)}" if m and m.group(1) in kwargs else key
+        r.fail(field_key, f"a valid {kind} ({exc})")
 
 
 def _read_settings(r: Reader, d: dict | None, cls, key: str):
@@ -327,6 +446,13 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
         r.fail("name", "a string naming the scenario (it is missing)")
     if not isinstance(data["name"], str) or not data["name"].strip():
         r.fail("name", "a non-empty string", data["name"])
+    if not NAME_PATTERN.fullmatch(data["name"]) or ".." in data["name"]:
+        r.fail(
+            "name",
+            "a plain file name (it names output files): letters, digits, '_', '.', '-', at most "
+            "100 characters, starting with a letter or digit, no '..'",
+            data["name"],
+        )
     description = data.get("description", "")
     if not isinstance(description, str):
         r.fail("description", "a string", description)
@@ -345,7 +471,11 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
         v = start_d["q_list"]
         if not isinstance(v, list) or not v:
             r.fail("start.q_list", "a non-empty list of joint configurations", v)
-        q_list = tuple(r.vector(x, f"start.q_list[{i}]", 6, angle=True) for i, x in enumerate(v))
+        if len(v) > MAX_STARTS:
+            r.fail(
+                "start.q_list", f"at most {MAX_STARTS} joint configurations", f"{len(v)} of them"
+            )
+        q_list = tuple(r.joints(x, f"start.q_list[{i}]") for i, x in enumerate(v))
         start_pose, start_q = None, None
     else:
         start_pose, start_q = _read_pose(r, start_d, "start.", allow_q=True)
@@ -360,6 +490,17 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
             )
         if isinstance(ik, bool) or not (ik in IK_CHOICES or (isinstance(ik, int) and ik >= 0)):
             r.fail("start.ik", '"all" or a solution index >= 0', ik)
+        from .ik import ik_all
+
+        n_sols = len(ik_all(start_pose.matrix()))
+        if n_sols == 0:
+            r.fail(
+                "start.position",
+                "a start pose the arm can reach (it has no inverse-kinematics solution)",
+                list(start_pose.position),
+            )
+        if isinstance(ik, int) and ik >= n_sols:
+            r.fail("start.ik", f'"all" or an index below {n_sols} (the IK solutions)', ik)
     start = Start(q=start_q, q_list=q_list, pose=start_pose, ik=ik)
 
     goal_d = r.table(data, "goal", "")
@@ -371,6 +512,8 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
     obstacles_d = data.get("obstacles", [])
     if not isinstance(obstacles_d, list):
         r.fail("obstacles", "an array of tables ([[obstacles]])", obstacles_d)
+    if len(obstacles_d) > MAX_OBSTACLES:
+        r.fail("obstacles", f"at most {MAX_OBSTACLES} obstacles", f"{len(obstacles_d)} of them")
     obstacles = tuple(_read_obstacle(r, o, f"obstacles[{i}]") for i, o in enumerate(obstacles_d))
 
     planner = _read_settings(
@@ -379,6 +522,9 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
     simulation = _read_settings(
         r, r.table(data, "simulation", "", required=False), SimulationSettings, "simulation"
     )
+    fault = episode_budget_fault(planner, simulation)
+    if fault is not None:
+        r.fail(*fault)
     return Scenario(
         name=data["name"],
         start=start,
@@ -421,15 +567,29 @@ def resolve_path(path: str | Path, folder: Path = SCENARIO_DIR) -> Path:
     return p
 
 
+#: Largest scenario or sweep file [bytes].
+MAX_FILE_SIZE = 1 << 20
+
+
 def read_toml(path: str | Path) -> dict:
-    """Parse a TOML file; syntax and encoding errors become ScenarioError."""
+    """Parse a TOML file (at most :data:`MAX_FILE_SIZE` bytes); read, syntax and encoding errors
+    become ScenarioError."""
     p = Path(path)
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+        with open(p, "rb") as fh:
+            raw = fh.read(MAX_FILE_SIZE + 1)
+    except OSError as exc:
+        raise ScenarioError(p, "(file)", f"a readable file ({exc.strerror or exc})") from None
+    if len(raw) > MAX_FILE_SIZE:
+        raise ScenarioError(p, "(file)", f"a file of at most {MAX_FILE_SIZE} bytes")
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(p, "(syntax)", f"valid TOML ({exc})") from None
     except UnicodeDecodeError:
         raise ScenarioError(p, "(file)", "a UTF-8 text file") from None
+    except RecursionError:  # [[[[[[...: nested too deeply for the parser
+        raise ScenarioError(p, "(syntax)", "valid TOML (nested too deeply)") from None
 
 
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:

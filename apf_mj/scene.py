@@ -18,9 +18,11 @@ from .obstacles import Gantry, Obstacle
 from .robot import ur5_spec
 from .scenario import Scenario
 
-__all__ = ["Scene", "build_scene", "CAMERAS", "look_at_xyaxes"]
+__all__ = ["Scene", "build_scene", "CAMERAS", "OFFSCREEN_SIZE", "look_at_xyaxes"]
 
 CAMERAS = ("three_quarter", "gantry_axis", "top")
+#: (width, height) [px] of the scene's offscreen buffer: the largest video frame.
+OFFSCREEN_SIZE = (1920, 1080)
 
 
 def look_at_xyaxes(pos, target, up=(0.0, 0.0, 1.0)) -> list[float]:
@@ -82,8 +84,7 @@ def build_scene(scenario: Scenario) -> Scene:
     spec = ur5_spec()
     spec.modelname = f"apf_mj_{scenario.name}"
     spec.option.timestep = scenario.simulation.timestep
-    spec.visual.global_.offwidth = 1920
-    spec.visual.global_.offheight = 1080
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = OFFSCREEN_SIZE
     spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
     spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
 

@@ -3,6 +3,14 @@
 Scenario files set any of these fields in their ``[planner]`` and ``[simulation]`` tables; what a
 file leaves out takes the default below. Each field's comment says its unit and where the paper
 uses it.
+
+Every field is bounded (:data:`PLANNER_BOUNDS`, :data:`SIMULATION_BOUNDS`), so that no value that
+passes validation can exhaust memory, hang or overflow a run: gains and thresholds <= 1e6,
+distances <= 100 m, ``sample_spacing`` >= 1 mm, ``step_size`` <= 1 rad, ``max_steps`` <= 1e6,
+``minimum_horizon`` <= 1e4, ``escape_steps`` <= 1e5, ``max_escapes`` <= 1e4; ``timestep`` >= 10 us,
+``control_period`` <= 1 s, ``settle_time`` <= 60 s (and <= 1e5 control periods). What bounds a
+whole episode (:func:`episode_budget_fault`: <= 1e7 physics steps, <= 1 h simulated) needs both
+tables and is checked when a scenario is read.
 """
 
 from __future__ import annotations
@@ -10,12 +18,78 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-__all__ = ["FIELD_VARIANTS", "REPULSION_PROFILES", "PlannerSettings", "SimulationSettings"]
+__all__ = [
+    "FIELD_VARIANTS",
+    "MAX_PHYSICS_STEPS",
+    "MAX_SIM_TIME",
+    "PLANNER_BOUNDS",
+    "REPULSION_PROFILES",
+    "SIMULATION_BOUNDS",
+    "PlannerSettings",
+    "SimulationSettings",
+    "episode_budget_fault",
+]
 
 FIELD_VARIANTS = ("radial", "literal")
 REPULSION_PROFILES = ("continuous", "paper", "firas")
 ALGORITHMS = ("apf", "apf-khatib", "mink")
 IMPLEMENTATIONS = ("fast", "reference")
+
+_GAIN = 1e6  # upper bound of gains and thresholds: 1e308 overflows the torques
+_DIST = 100.0  # [m] upper bound of distances and tolerances
+#: (low, high, low_excluded) of each number field of PlannerSettings; ints include both ends.
+PLANNER_BOUNDS: dict[str, tuple[float, float, bool]] = {
+    "k_att_position": (0.0, _GAIN, False),
+    "k_att_orientation": (0.0, _GAIN, False),
+    "k_rep": (0.0, _GAIN, False),
+    "influence_distance": (0.0, _DIST, True),
+    "step_size": (0.0, 1.0, True),  # [rad] per planner step
+    "slow_down_distance": (0.0, _DIST, True),  # divides the position error
+    "slow_down_angle": (0.0, _DIST, True),  # divides the orientation error
+    "repulsion_fade_distance": (0.0, _DIST, False),
+    "repulsion_fade_angle": (0.0, _DIST, False),
+    # >= 1 mm: the samples per capsule (~ length / spacing) stay below 500 (1e-9 took 24 GB)
+    "sample_spacing": (1e-3, 1.0, False),
+    "k_firas": (0.0, _GAIN, False),
+    "position_tolerance": (0.0, _DIST, True),
+    "orientation_tolerance": (0.0, _DIST, True),
+    "max_steps": (1, 1_000_000, False),
+    "minimum_horizon": (3, 10_000, False),  # the window holds minimum_horizon configurations
+    "minimum_threshold": (0.0, _GAIN, True),
+    "escape_steps": (1, 100_000, False),
+    "escape_gain": (0.0, _GAIN, False),
+    "max_escapes": (1, 10_000, False),
+    "mink_position_cost": (0.0, _GAIN, False),
+    "mink_orientation_cost": (0.0, _GAIN, False),
+    "mink_min_distance": (0.0, _DIST, False),
+    "mink_detection_distance": (0.0, _DIST, False),
+    "floor_influence_distance": (0.0, _DIST, True),  # divides the floor clearance
+}
+#: (low, high, low_excluded) of each field of SimulationSettings [s].
+SIMULATION_BOUNDS: dict[str, tuple[float, float, bool]] = {
+    "timestep": (1e-5, 1.0, False),
+    "control_period": (0.0, 1.0, True),
+    "settle_time": (0.0, 60.0, False),
+}
+#: Settling lasts at most this many control periods.
+MAX_SETTLE_TICKS = 100_000
+#: An episode may take at most this many physics steps:
+#: (max_steps * control_period + settle_time) / timestep.
+MAX_PHYSICS_STEPS = 10_000_000
+#: ... and simulate at most this long [s]: max_steps * control_period + settle_time.
+MAX_SIM_TIME = 3600.0
+
+
+def _check_bounds(obj, bounds: dict) -> None:
+    """ValueError ``name: expected ..., got ...`` for the first field outside its bounds."""
+    for name, (lo, hi, open_lo) in bounds.items():
+        value = getattr(obj, name)
+        if isinstance(lo, int) and isinstance(hi, int):  # an int field
+            if not lo <= value <= hi:
+                raise ValueError(f"{name}: expected a whole number in [{lo}, {hi}], got {value!r}")
+        elif not ((lo < value) if open_lo else (lo <= value)) or not value <= hi:
+            lo_s = f"> {lo:g}" if open_lo else f">= {lo:g}"
+            raise ValueError(f"{name}: expected a number {lo_s} and <= {hi:g}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -89,17 +163,7 @@ class PlannerSettings:
             raise ValueError(
                 f"gantry_field: expected one of {list(FIELD_VARIANTS)}, got {self.gantry_field!r}"
             )
-        for name in (
-            "step_size",
-            "influence_distance",
-            "position_tolerance",
-            "orientation_tolerance",
-            "minimum_threshold",
-        ):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name}: expected a number > 0, got {getattr(self, name)!r}")
-        if self.minimum_horizon < 3:
-            raise ValueError("minimum_horizon: expected a whole number >= 3")
+        _check_bounds(self, PLANNER_BOUNDS)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -120,13 +184,17 @@ class SimulationSettings:
                 raise ValueError(f"{f.name}: expected a number, got {value!r}")
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{f.name}: expected a finite number >= 0, got {value!r}")
-        if self.timestep <= 0:
-            raise ValueError(f"timestep: expected a number > 0, got {self.timestep!r}")
+        _check_bounds(self, SIMULATION_BOUNDS)
         ratio = self.control_period / self.timestep
         if self.control_period <= 0 or abs(ratio - round(ratio)) > 1e-9:
             raise ValueError(
                 "control_period: expected a positive whole multiple of timestep "
                 f"({self.timestep}), got {self.control_period!r}"
+            )
+        if self.settle_time / self.control_period > MAX_SETTLE_TICKS:
+            raise ValueError(
+                f"settle_time: expected at most {MAX_SETTLE_TICKS} control periods "
+                f"({MAX_SETTLE_TICKS * self.control_period:g} s), got {self.settle_time!r}"
             )
 
     @property
@@ -136,3 +204,29 @@ class SimulationSettings:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def episode_budget_fault(planner: PlannerSettings, simulation: SimulationSettings):
+    """Why an episode of these settings would run too long, as (key, expected, got), or None.
+
+    Bounds (both need the two tables): at most :data:`MAX_PHYSICS_STEPS` physics steps,
+    (max_steps * control_period + settle_time) / timestep, and at most :data:`MAX_SIM_TIME`
+    simulated seconds, max_steps * control_period + settle_time.
+    """
+    sim_time = planner.max_steps * simulation.control_period + simulation.settle_time
+    steps = planner.max_steps * simulation.substeps + simulation.settle_time / simulation.timestep
+    what = "planner.max_steps * simulation.control_period + simulation.settle_time"
+    if sim_time > MAX_SIM_TIME:
+        return (
+            "planner.max_steps",
+            f"{what} <= {MAX_SIM_TIME:g} s of simulated time (it is {sim_time:g} s)",
+            planner.max_steps,
+        )
+    if steps > MAX_PHYSICS_STEPS:
+        return (
+            "simulation.timestep",
+            f"({what}) / simulation.timestep <= {MAX_PHYSICS_STEPS:g} physics steps "
+            f"(it is {steps:g})",
+            simulation.timestep,
+        )
+    return None

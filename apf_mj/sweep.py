@@ -41,7 +41,7 @@ from .scenario import (
     read_toml,
     resolve_path,
 )
-from .settings import PlannerSettings
+from .settings import PlannerSettings, episode_budget_fault
 
 __all__ = [
     "ROW_KEY",
@@ -234,6 +234,9 @@ def load_sweep(path: str | Path) -> Sweep:
         "[start]",
     )
     start_q = _range(r, start, "q", "start.", 6, angle=True)
+    if start_q is not None:  # every draw within the joint ranges: both ends are
+        for end in ("low", "high"):
+            r.joints(start[f"q_{end}"], f"start.q_{end}")
     start_pos = _range(r, start, "position", "start.", 3)
     start_eul = _range(r, start, "euler_zyx", "start.", 3, angle=True)
     ik = start.get("ik")
@@ -332,9 +335,12 @@ def load_sweep(path: str | Path) -> Sweep:
         variants = tuple(dict(v) for v in listed)
     for i, v in enumerate(variants):
         try:
-            replace(base.planner, **v)
+            planner = replace(base.planner, **v)
         except (TypeError, ValueError) as exc:
             r.fail(f"variants ({i})", f"valid planner settings ({exc})")
+        fault = episode_budget_fault(planner, base.simulation)
+        if fault is not None:
+            r.fail(f"variants ({i}) {fault[0]}", fault[1], fault[2])
     return Sweep(
         name=data["name"],
         path=str(p),

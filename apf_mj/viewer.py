@@ -19,7 +19,12 @@ def has_display() -> bool:
 
 
 def view_episode(scenario, start_index: int = 0, *, mode: str = "physics", realtime: float = 1.0):
-    """Run one episode while MuJoCo's passive viewer shows it; returns the EpisodeResult."""
+    """Run one episode while MuJoCo's passive viewer shows it; returns the EpisodeResult.
+
+    ``realtime``: playback speed relative to real time, a finite number > 0.
+    """
+    if not (isinstance(realtime, (int, float)) and 0 < realtime < float("inf")):
+        raise ApfMjError(f"realtime: expected a finite number > 0, got {realtime!r}")
     if not has_display():
         raise ApfMjError(
             "apf-mj view needs a display (DISPLAY or WAYLAND_DISPLAY is not set); on a headless "

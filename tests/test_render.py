@@ -157,3 +157,15 @@ def test_view_without_display_is_a_clear_message(monkeypatch, capsys):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["view", "paper_sphere"]) == 2
     assert "needs a display" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (a full disk)")
+def test_a_video_that_cannot_be_written_is_one_clear_error(tmp_path, sphere_episode):
+    """ffmpeg failing (here: a full device) is RenderError 'cannot write PATH: REASON'."""
+    scene, result, traj = sphere_episode
+    with pytest.raises(RenderError, match=r"^cannot write /dev/full: "):
+        write_video("/dev/full", scene, traj, SMALL, result=result, progress=False)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(RenderError, match="is a file, not a folder"):
+        write_video(blocker / "v.mp4", scene, traj, SMALL, progress=False)

@@ -165,8 +165,8 @@ BAD = [
     (
         "zero axis",
         lambda t: t.replace("axis = [0, 1, 0]", "axis = [0, 0, 0]"),
-        "obstacles[1]",
-        "axis",
+        "obstacles[1].axis",
+        "non-zero",
     ),
     ("bad toml", lambda t: t + "\n[[[\n", "(syntax)", "valid TOML"),
     (

@@ -77,6 +77,20 @@ def test_shipped_sweeps_load():
         (lambda t: t.replace("q_high", "q_hi"), "start.q_hi"),
         (lambda t: t.replace("[true, false]", "[true, 3]"), "variants (1)"),
         (lambda t: t.replace("episodes = 6", ""), "episodes"),
+        (lambda t: t.replace("offset = 0.05", "offset = -0.05"), "obstacles[0].offset"),
+        (lambda t: t.replace("radius_low = 0.1", "radius_low = -0.1"), "obstacles[0].radius_low"),
+        (lambda t: t.replace("0.6, 0.9, 0.3]", "0.6, 0.9, 9.0]"), "start.q_high[5]"),
+        (
+            lambda t: t.replace("max_steps = [250]", "max_steps = [1000000]"),
+            "variants (0) planner.max_steps",
+        ),
+        (
+            lambda t: t.replace(
+                "max_steps = [250]",
+                "max_steps = [250]\nk_rep = [" + ", ".join(["0.001"] * 1001) + "]",
+            ),
+            "variants",
+        ),
     ],
 )
 def test_bad_sweep_files(tmp_path, edit, key):

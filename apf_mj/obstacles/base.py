@@ -8,8 +8,11 @@ Every obstacle gives two views of the same solid:
 * MuJoCo collision geometry (:meth:`Obstacle.add_to_spec`), used by the simulator's contacts.
 
 Conventions: lengths in metres [m], points as numpy arrays of shape (n, 3) or (3,), signed
-distances negative inside the solid. Obstacle geoms use ``contype=2, conaffinity=1`` and the robot
-``contype=1, conaffinity=2``, so only robot-vs-obstacle pairs are checked by MuJoCo.
+distances negative inside the solid. Obstacle geometry is bounded (a robot cell, not a planet):
+every coordinate of a centre within :data:`MAX_COORDINATE` = 100 m of the origin, every radius,
+length and wall thickness in [:data:`MIN_SIZE`, :data:`MAX_SIZE`] = [0.1 mm, 100 m]. Obstacle
+geoms use ``contype=2, conaffinity=1`` and the robot ``contype=1, conaffinity=2``, so only
+robot-vs-obstacle pairs are checked by MuJoCo.
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ import mujoco
 import numpy as np
 
 __all__ = [
+    "MAX_COORDINATE",
+    "MAX_SIZE",
+    "MIN_SIZE",
     "OBSTACLE_CONAFFINITY",
     "OBSTACLE_CONTYPE",
     "OBSTACLE_GROUP",
@@ -34,6 +40,11 @@ OBSTACLE_CONTYPE = 2
 OBSTACLE_CONAFFINITY = 1
 #: Geom group of obstacle geoms (visibility toggles in the viewer).
 OBSTACLE_GROUP = 1
+#: Largest |coordinate| [m] of an obstacle centre (and of a scenario's start or goal position).
+MAX_COORDINATE = 100.0
+#: Smallest and largest radius, length or wall thickness [m] of an obstacle.
+MIN_SIZE = 1e-4
+MAX_SIZE = 100.0
 
 
 class Obstacle(abc.ABC):
@@ -135,8 +146,13 @@ def as_point(value, what: str) -> np.ndarray:
     return p
 
 
-def check_vec3(cls: str, field: str, value) -> tuple[float, float, float]:
-    """Validate a dataclass field that must be three finite numbers; returns a tuple of floats."""
+def check_vec3(
+    cls: str, field: str, value, bound: float | None = None
+) -> tuple[float, float, float]:
+    """Validate a dataclass field that must be three finite numbers; returns a tuple of floats.
+
+    With ``bound``, every component must also lie in [-bound, bound].
+    """
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -145,6 +161,8 @@ def check_vec3(cls: str, field: str, value) -> tuple[float, float, float]:
         raise ValueError(f"{cls}.{field} must be three numbers, got {value!r}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{cls}.{field} must be finite, got {value!r}")
+    if bound is not None and not np.all(np.abs(arr) <= bound):
+        raise ValueError(f"{cls}.{field} must lie within +-{bound:g} m, got {value!r}")
     return (float(arr[0]), float(arr[1]), float(arr[2]))
 
 
@@ -157,6 +175,16 @@ def check_positive(cls: str, field: str, value) -> float:
         raise ValueError(f"{cls}.{field} must be finite, got {value!r}")
     if v <= 0.0:
         raise ValueError(f"{cls}.{field} must be > 0 [m], got {value!r}")
+    return v
+
+
+def check_size(cls: str, field: str, value) -> float:
+    """Validate a radius or length [m]: a finite number in [MIN_SIZE, MAX_SIZE]; as a float."""
+    v = check_positive(cls, field, value)
+    if not MIN_SIZE <= v <= MAX_SIZE:
+        raise ValueError(
+            f"{cls}.{field} must be in [{MIN_SIZE:g}, {MAX_SIZE:g}] [m], got {value!r}"
+        )
     return v
 
 

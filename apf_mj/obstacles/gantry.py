@@ -32,13 +32,15 @@ import mujoco
 import numpy as np
 
 from .base import (
+    MAX_COORDINATE,
+    MIN_SIZE,
     OBSTACLE_CONAFFINITY,
     OBSTACLE_CONTYPE,
     OBSTACLE_GROUP,
     Obstacle,
     as_points,
     check_capsule,
-    check_positive,
+    check_size,
     check_vec3,
 )
 
@@ -52,12 +54,16 @@ class Gantry(Obstacle):
     """A hollow cylinder (CT/PET gantry) with its bore along ``axis``.
 
     Attributes:
-        center: centre of the ring [m], world frame, three finite numbers.
-        axis: direction of the bore axis, three finite numbers, not zero; stored normalised.
-        bore_radius: inner radius R [m], > 0.
-        outer_radius: outer radius R_out [m], > bore_radius.
-        length: extent along the axis L [m], > 0 (the faces are at local z = +-L/2).
-        segments: number N >= 3 of convex prisms of the MuJoCo collision ring (default 32).
+        center: centre of the ring [m], world frame, three finite numbers, each within
+            +-MAX_COORDINATE = 100 m.
+        axis: direction of the bore axis, three finite numbers, not zero; stored normalised
+            (scaled by its largest component first, so neither huge nor tiny values overflow).
+        bore_radius: inner radius R [m], in [MIN_SIZE, MAX_SIZE] = [1e-4, 100].
+        outer_radius: outer radius R_out [m], in [1e-4, 100], at least bore_radius + MIN_SIZE
+            (a wall of 0.1 mm or more).
+        length: extent along the axis L [m], in [1e-4, 100] (the faces are at local z = +-L/2).
+        segments: number N of convex prisms of the MuJoCo collision ring, in
+            [MIN_SEGMENTS, MAX_SEGMENTS] = [3, 256] (default 32).
         rotation: derived, shape (3, 3), columns = local x, y, z axes in world (read-only).
 
     Raises:
@@ -78,29 +84,41 @@ class Gantry(Obstacle):
     CAPSULE_SAMPLE_SPACING = 0.002
     #: Bracket width [m] at which the golden-section refinement stops.
     CAPSULE_TOL = 1e-9
+    #: Bounds of :attr:`segments` (256 prisms compile in a few milliseconds).
+    MIN_SEGMENTS = 3
+    MAX_SEGMENTS = 256
 
     def __post_init__(self):
         cls = "Gantry"
-        object.__setattr__(self, "center", check_vec3(cls, "center", self.center))
+        object.__setattr__(self, "center", check_vec3(cls, "center", self.center, MAX_COORDINATE))
         axis = np.asarray(check_vec3(cls, "axis", self.axis))
-        norm = float(np.linalg.norm(axis))
-        if not norm > 1e-12:
+        # Scale by the largest component first: |(1e308, 1e308, 0)| overflows, |1e-200 e_x|
+        # underflows; the scaled vector's norm lies in [1, sqrt(3)].
+        big = float(np.abs(axis).max())
+        if not big > 0.0:
             raise ValueError(f"Gantry.axis must be a non-zero vector, got {self.axis!r}")
-        z = axis / norm
+        z = axis / big
+        z = z / float(np.linalg.norm(z))
         object.__setattr__(self, "axis", (float(z[0]), float(z[1]), float(z[2])))
-        r_in = check_positive(cls, "bore_radius", self.bore_radius)
-        r_out = check_positive(cls, "outer_radius", self.outer_radius)
+        r_in = check_size(cls, "bore_radius", self.bore_radius)
+        r_out = check_size(cls, "outer_radius", self.outer_radius)
         if not r_in < r_out:
             raise ValueError(
                 f"Gantry.bore_radius must be < Gantry.outer_radius, got bore_radius={r_in!r}, "
                 f"outer_radius={r_out!r}"
             )
+        if not r_out - r_in >= MIN_SIZE * (1.0 - 1e-6):  # slack: 0.5001 - 0.5 < 1e-4
+            raise ValueError(
+                f"Gantry.outer_radius must exceed Gantry.bore_radius by >= {MIN_SIZE:g} m (the "
+                f"wall), got bore_radius={r_in!r}, outer_radius={r_out!r}"
+            )
         object.__setattr__(self, "bore_radius", r_in)
         object.__setattr__(self, "outer_radius", r_out)
-        object.__setattr__(self, "length", check_positive(cls, "length", self.length))
+        object.__setattr__(self, "length", check_size(cls, "length", self.length))
         seg = self.segments
-        if isinstance(seg, bool) or not isinstance(seg, numbers.Integral) or seg < 3:
-            raise ValueError(f"Gantry.segments must be an integer >= 3, got {seg!r}")
+        lo, hi = self.MIN_SEGMENTS, self.MAX_SEGMENTS
+        if isinstance(seg, bool) or not isinstance(seg, numbers.Integral) or not lo <= seg <= hi:
+            raise ValueError(f"Gantry.segments must be an integer in [{lo}, {hi}], got {seg!r}")
         object.__setattr__(self, "segments", int(seg))
 
         ref = np.array([0.0, 1.0, 0.0]) if abs(z[0]) > 0.9 else np.array([1.0, 0.0, 0.0])
@@ -335,11 +353,16 @@ class Gantry(Obstacle):
 
         It holds ``segments`` mesh geoms ``f"{name}_seg{k:02d}"``, all instances of one convex
         8-vertex sector mesh ``f"{name}_sector"`` rotated by ``2 pi k / N`` about the axis, with
-        contype=2, conaffinity=1, group 1 and a semi-transparent rgba (:attr:`RGBA`).
+        contype=2, conaffinity=1, group 1 and a semi-transparent rgba (:attr:`RGBA`). The body is
+        static (no joint), so its inertia is irrelevant; it is given explicitly because MuJoCo
+        cannot infer one from the sector meshes of a very small ring (0.1 mm).
         """
         mesh_name = f"{name}_sector"
         spec.add_mesh(name=mesh_name, uservert=self.sector_vertices().reshape(-1).tolist())
         body = spec.worldbody.add_body(name=name, pos=list(self.center), quat=self.quat.tolist())
+        body.explicitinertial = True
+        body.mass = 1.0
+        body.inertia = [1.0, 1.0, 1.0]
         n = self.segments
         for k in range(n):
             ang = 2.0 * math.pi * k / n

@@ -9,13 +9,14 @@ import mujoco
 import numpy as np
 
 from .base import (
+    MAX_COORDINATE,
     OBSTACLE_CONAFFINITY,
     OBSTACLE_CONTYPE,
     OBSTACLE_GROUP,
     Obstacle,
     as_points,
     check_capsule,
-    check_positive,
+    check_size,
     check_vec3,
 )
 
@@ -27,12 +28,13 @@ class Sphere(Obstacle):
     """A solid sphere.
 
     Attributes:
-        center: the centre, three finite numbers [m], world frame (stored as a tuple of floats).
-        radius: the radius [m], > 0.
+        center: the centre, three finite numbers [m], world frame (stored as a tuple of floats),
+            each within +-MAX_COORDINATE = 100 m.
+        radius: the radius [m], in [MIN_SIZE, MAX_SIZE] = [1e-4, 100].
 
     Raises:
-        ValueError: on a non-finite centre or a radius that is not a finite number > 0; the
-            message names the field (``Sphere.center`` / ``Sphere.radius``).
+        ValueError: on a non-finite or out-of-bounds centre or radius; the message names the
+            field (``Sphere.center`` / ``Sphere.radius``).
     """
 
     center: tuple[float, float, float]
@@ -42,8 +44,9 @@ class Sphere(Obstacle):
     RGBA = (0.35, 0.65, 0.55, 1.0)  # teal: red is kept for contacts in videos
 
     def __post_init__(self):
-        object.__setattr__(self, "center", check_vec3("Sphere", "center", self.center))
-        object.__setattr__(self, "radius", check_positive("Sphere", "radius", self.radius))
+        center = check_vec3("Sphere", "center", self.center, MAX_COORDINATE)
+        object.__setattr__(self, "center", center)
+        object.__setattr__(self, "radius", check_size("Sphere", "radius", self.radius))
 
     # ---------------------------------------------------------------- analytic geometry
 
