@@ -58,6 +58,8 @@ log = logging.getLogger("apf_mj")
 
 ROW_KEY = ("episode", "variant", "start_index")
 MAX_VARIANTS = 1000  # a larger [variants] grid is refused (it is a typo more often than a plan)
+MAX_OFFSET = 10.0  # [m] largest half-width of a "between" sphere's random offset
+BETWEEN = (-1.0, 2.0)  # the "between" fraction: from 1 before the start to 1 beyond the goal
 # The reason of an error row whose worker died; the next resume runs such tasks again.
 WORKER_DIED = "the worker process died"
 # Columns that measure the machine, not the episode: they differ between runs of the same row.
@@ -299,10 +301,14 @@ def load_sweep(path: str | Path) -> Sweep:
                     f"{key}.{k}_low", f"one of {sorted(valid)} for a {type(kind).__name__.lower()}"
                 )
         offset = r.number(od.get("offset", 0.0), f"{key}.offset")
-        if offset < 0:
-            r.fail(f"{key}.offset", "a half-width >= 0 [m]", offset)
+        if not 0 <= offset <= MAX_OFFSET:
+            r.fail(f"{key}.offset", f"a half-width in [0, {MAX_OFFSET:g}] m", offset)
         if kw["between"] is not None and kw["center"] is not None:
             r.fail(f"{key}.between_low", "either center ranges or between ranges, not both")
+        if kw["between"] is not None:
+            for end, v in (("low", kw["between"].low[0]), ("high", kw["between"].high[0])):
+                if not BETWEEN[0] <= v <= BETWEEN[1]:
+                    r.fail(f"{key}.between_{end}", f"a fraction in {list(BETWEEN)}", v)
         _check_obstacle_ranges(r, key, kind, kw)
         obstacles.append(ObstacleRanges(index=idx, offset=offset, **kw))
 
@@ -865,7 +871,10 @@ def run_sweep(
         raise ApfMjError(f"--workers: expected a whole number >= 1, got {workers}")
     if backend not in ("process", "ray"):
         raise ApfMjError(f"--backend: expected 'process' or 'ray', got {backend!r}")
-    cols = columns(sweep)
+    try:
+        cols = columns(sweep)
+    except (ValueError, ApfMjError) as exc:  # a sweep file that passed load_sweep but cannot draw
+        raise ApfMjError(f"{sweep.path}: its problem 0 cannot be drawn ({exc})") from None
     labels = sweep.labels()
     nv = len(labels)
     definition = {"format": results.FORMAT, **sweep.definition(), "columns": cols}

@@ -10,6 +10,9 @@ wall-clock limit. The parent then checks:
 - its peak resident memory (``wait4``'s ``ru_maxrss``) stays under 1 GiB, its time under a limit;
 - nothing was written under the case's root but inside the output folders the case names.
 
+``APF_MJ_FUZZ_LOG=FILE`` appends one JSON line per case (exit code, peak memory, time, whether
+it hung, printed a traceback or wrote outside), for counting.
+
 The corpus is the cases a tester found by hand; the property-based part mutates the shipped
 scenario and sweep documents at random (``hypothesis``), with a fixed seed in CI
 (``derandomize``); ``APF_MJ_FUZZ_EXAMPLES=N`` runs more examples.
@@ -141,7 +144,7 @@ def run_case(
         and not p.startswith(ok_prefixes)
         and not p.endswith("MUJOCO_LOG.TXT")
     ]
-    return Outcome(
+    outcome = Outcome(
         code=os.WEXITSTATUS(status) if os.WIFEXITED(status) else None,
         signal=os.WTERMSIG(status) if os.WIFSIGNALED(status) else None,
         stdout="" if close_stdout else out_f.read_text(errors="replace"),
@@ -151,6 +154,15 @@ def run_case(
         timed_out=timed_out,
         written=written,
     )
+    if os.environ.get("APF_MJ_FUZZ_LOG"):  # one JSON line per case, for the closing figures
+        import json
+
+        with open(os.environ["APF_MJ_FUZZ_LOG"], "a") as fh:
+            rec = {"argv": argv[:1], "code": outcome.code, "signal": outcome.signal}
+            rec.update(rss=outcome.rss, seconds=outcome.seconds, timed_out=timed_out)
+            rec.update(traceback="Traceback" in outcome.stderr, written=len(written))
+            fh.write(json.dumps(rec) + "\n")
+    return outcome
 
 
 def _case_file(root: Path, name: str, text: str | bytes) -> Path:
@@ -287,6 +299,8 @@ SWEEP_CASES = {
     + "\n",
     "radius range <= 0": _edit("sweep_sphere", "radius_low = 0.08", "radius_low = -0.2"),
     "negative offset": _edit("sweep_sphere", "offset = 0.15", "offset = -0.1"),
+    "huge offset": _edit("sweep_sphere", "offset = 0.15", "offset = 126.0"),
+    "far between": _edit("sweep_sphere", "between_high = 0.7", "between_high = 1e6"),
     "many episodes": _edit("sweep_sphere", "episodes = 500", "episodes = 1000000000"),
     "bore over outer": _edit(
         "sweep_gantry",

@@ -78,6 +78,11 @@ def test_shipped_sweeps_load():
         (lambda t: t.replace("[true, false]", "[true, 3]"), "variants (1)"),
         (lambda t: t.replace("episodes = 6", ""), "episodes"),
         (lambda t: t.replace("offset = 0.05", "offset = -0.05"), "obstacles[0].offset"),
+        (lambda t: t.replace("offset = 0.05", "offset = 126.0"), "obstacles[0].offset"),
+        (
+            lambda t: t.replace("between_high = 0.7", "between_high = 1e6"),
+            "obstacles[0].between_high",
+        ),
         (lambda t: t.replace("radius_low = 0.1", "radius_low = -0.1"), "obstacles[0].radius_low"),
         (lambda t: t.replace("0.6, 0.9, 0.3]", "0.6, 0.9, 9.0]"), "start.q_high[5]"),
         (
