@@ -1,4 +1,4 @@
-"""apf-mj: artificial-potential-field path planning of a UR5 in MuJoCo."""
+"""apf-mj: artificial-potential-field path planning of robot arms (UR3, UR5, UR10) in MuJoCo."""
 
 import os as _os
 import sys as _sys

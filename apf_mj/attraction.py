@@ -14,7 +14,7 @@ __all__ = ["Attraction", "attraction"]
 class Attraction(NamedTuple):
     force: np.ndarray  # F_att of Eq. (8) [N-like], shape (3,)
     moment: np.ndarray  # M_att of Eq. (9), shape (3,)
-    torque: np.ndarray  # T_att of Eq. (11), shape (6,)
+    torque: np.ndarray  # T_att of Eq. (11), shape (njoints,)
     position_error: float  # |P_f - P_c| [m]
     orientation_error: np.ndarray  # e_o of Eq. (10) (restoring sign), shape (3,)
 
@@ -27,7 +27,7 @@ def attraction(
     Args:
         goal_pos, pos: goal and current flange positions [m], shape (3,).
         goal_quat, quat: goal and current flange orientations (w, x, y, z).
-        flange_jacobian: rows [J_v; J_w] at the flange, shape (6, 6).
+        flange_jacobian: rows [J_v; J_w] at the flange, shape (6, njoints).
         k_position, k_orientation: k_att,p and k_att,o.
     """
     dp = np.asarray(goal_pos) - pos

@@ -25,10 +25,10 @@ class CapsuleSamples:
 
     Attributes:
         capsule: capsule index of each sample, shape (m,).
-        link: link (1..6) of each sample, shape (m,).
+        link: link (1..n) of each sample, shape (m,); n = ``kin.njoints``.
         radius: capsule radius at each sample [m], shape (m,).
         half_spacing: half the sample spacing of each capsule [m], shape (ncapsules,).
-        link_index: (6, w) indices into the samples of each link, padded with m (a sentinel).
+        link_index: (n, w) indices into the samples of each link, padded with m (a sentinel).
     """
 
     #: Largest number of samples along one capsule.
@@ -38,7 +38,8 @@ class CapsuleSamples:
         spacing = float(spacing)
         if not (np.isfinite(spacing) and spacing > 0):
             raise ValueError(f"sample spacing: expected a finite number > 0 [m], got {spacing!r}")
-        kin.update(np.zeros(6))
+        n = kin.njoints
+        kin.update(np.zeros(n))
         segs = kin.capsule_segments()
         lengths = np.linalg.norm(segs[:, 1] - segs[:, 0], axis=1)
         wanted = np.ceil(lengths / spacing) + 1  # float: no int overflow for a tiny spacing
@@ -55,9 +56,9 @@ class CapsuleSamples:
         self.link = kin.capsule_link[self.capsule]
         self.half_spacing = 0.5 * lengths / (counts - 1)
         self.starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        per_link = [np.flatnonzero(self.link == lk) for lk in range(1, 7)]
+        per_link = [np.flatnonzero(self.link == lk) for lk in range(1, n + 1)]
         width = max(len(p) for p in per_link)
-        self.link_index = np.full((6, width), len(self.capsule))
+        self.link_index = np.full((n, width), len(self.capsule))
         for i, p in enumerate(per_link):
             self.link_index[i, : len(p)] = p
 
@@ -87,7 +88,9 @@ class ClearanceMonitor:
         self.obstacles = tuple(obstacles)
         self.samples = CapsuleSamples(kin, spacing)
         self._fast = None
-        if self.obstacles:
+        from .planners import fast_kernels_support
+
+        if self.obstacles and fast_kernels_support(kin.robot):
             try:
                 from .fast_planner import SampledClearance
 

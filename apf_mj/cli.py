@@ -460,11 +460,17 @@ def _add_video_options(s) -> None:
 
 
 def _cmd_model(args) -> int:
-    from .robot import MODEL_PATH, write_model
+    from .robot import write_model
+    from .robots import ROBOTS, UR5
 
-    out = Path(args.out) if args.out else MODEL_PATH
-    with _writing(out):
-        print(f"wrote {write_model(out)}")
+    if args.out:  # one file: --robot's model (the UR5's by default)
+        robots = [ROBOTS[args.robot] if args.robot else UR5]
+    else:  # models/<name>.xml of --robot, or of every robot
+        robots = [ROBOTS[args.robot]] if args.robot else list(ROBOTS.values())
+    for robot in robots:
+        out = Path(args.out) if args.out else robot.model_path
+        with _writing(out):
+            print(f"wrote {write_model(robot, out)}")
     return 0
 
 
@@ -570,8 +576,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_video_options(s)
     s.set_defaults(func=_cmd_demo)
 
-    s = sub.add_parser("model", help="rewrite models/ur5.xml from the DH table")
-    s.add_argument("--out", help="write somewhere else")
+    from .robots import ROBOTS
+
+    s = sub.add_parser(
+        "model", help="rewrite models/<robot>.xml from the robots' DH tables (every robot)"
+    )
+    s.add_argument("--robot", choices=list(ROBOTS), help="only this robot")
+    s.add_argument("--out", help="write one model (--robot's, default ur5) to this file instead")
     s.set_defaults(func=_cmd_model)
     return p
 

@@ -1,7 +1,8 @@
 """Modified Denavit-Hartenberg kinematics, evaluated literally with numpy.
 
-This is the paper's own formulation (Table 1, the transform printed before Eq. (1), and Eq. (1)).
-It builds the MJCF robot (:mod:`apf_mj.robot`) and is the independent reference that the
+This is the paper's own formulation (Table 1, the transform printed before Eq. (1), and Eq. (1)),
+for any number of joints. A robot's table (:attr:`apf_mj.robots.Robot.dh`; the UR5's is
+:data:`UR5_DH`) builds its MJCF (:mod:`apf_mj.robot`) and is the independent reference that the
 MuJoCo-based kinematics (:mod:`apf_mj.kinematics`) is tested against.
 """
 
@@ -72,5 +73,5 @@ def fk_frames(q, table: DHTable = UR5_DH) -> np.ndarray:
 
 
 def fk_flange(q, table: DHTable = UR5_DH) -> np.ndarray:
-    """Eq. (1): ^0T_6 = ^0T_1 ... ^5T_6, the flange frame as a 4x4 matrix."""
+    """Eq. (1): ^0T_n = ^0T_1 ... ^{n-1}T_n, the flange frame as a 4x4 matrix."""
     return fk_frames(q, table)[-1]

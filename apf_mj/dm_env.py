@@ -2,9 +2,10 @@
 
 ``load(name)`` returns a :class:`dm_control.rl.control.Environment` whose physics is the
 scenario's scene; reset/step follow dm_control's conventions (``dm_env.TimeStep``). The action is
-the six joint targets of the position actuators [rad]; the observation holds the measured joints,
-the flange pose, the goal pose and the smallest link-obstacle clearance. The reward is minus the
-flange's distance to the goal [m]; the episode ends (discount 0) on a robot-obstacle or floor
+the joint targets of the robot's position actuators [rad] (one per joint of the scenario's
+robot); the observation holds the measured joints, the flange pose, the goal pose and the
+smallest link-obstacle clearance. The reward is minus the flange's distance to the goal [m]; the
+episode ends (discount 0) on a robot-obstacle or floor
 contact and with discount 1 when the goal is within tolerance. :class:`APFPolicy` is the paper's
 planner as a policy, so ``dm_control.viewer.launch(load("paper_gantry"), APFPolicy(...))`` shows
 it in dm_control's viewer.

@@ -56,28 +56,38 @@ class Trajectory:
     """An episode's time series, one row per control tick (and per settle tick)."""
 
     time: list = field(default_factory=list)  # [s]
-    q: list = field(default_factory=list)  # measured joints [rad], (6,) each
-    target: list = field(default_factory=list)  # planner targets [rad], (6,) each
+    q: list = field(default_factory=list)  # measured joints [rad], (njoints,) each
+    target: list = field(default_factory=list)  # planner targets [rad], (njoints,) each
     flange: list = field(default_factory=list)  # measured flange position [m], (3,) each
     clearance: list = field(default_factory=list)  # sampled min clearance [m]
     contacts: list = field(default_factory=list)  # robot-obstacle contacts at the tick
     events: list = field(default_factory=list)  # (time, "local_minimum" | "escape" | ...)
+    njoints: int | None = None  # the robot's joints (None: from the first row)
+
+    def joint_count(self) -> int:
+        """The robot's number of joints: :attr:`njoints`, else the length of the first q."""
+        if self.njoints is not None:
+            return self.njoints
+        return len(self.q[0]) if self.q else 0
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The series as arrays: time (n,), q (n, 6), target (n, 6), flange (n, 3), ..."""
+        """The series as arrays: time (n,), q (n, njoints), target (n, njoints), flange (n, 3),
+        ..."""
         return {
             k: np.asarray(getattr(self, k))
             for k in ("time", "q", "target", "flange", "clearance", "contacts")
         }
 
     def write_csv(self, path, episode: int = 0, *, append: bool = False) -> None:
-        """Write (or append) the series as CSV with a header: one row per tick."""
+        """Write (or append) the series as CSV with a header: one row per tick (columns q1..qn
+        and target1..targetn for the robot's n joints)."""
         import csv
 
+        n = self.joint_count()
         cols = (
             ["episode", "time"]
-            + [f"q{i}" for i in range(1, 7)]
-            + [f"target{i}" for i in range(1, 7)]
+            + [f"q{i}" for i in range(1, n + 1)]
+            + [f"target{i}" for i in range(1, n + 1)]
             + ["flange_x", "flange_y", "flange_z", "clearance", "contacts"]
         )
         mode = "a" if append else "w"
@@ -172,7 +182,8 @@ def run_episode(
 
     Args:
         scenario: the scenario.
-        q0: start configuration [rad], shape (6,); default: the scenario's start ``start_index``.
+        q0: start configuration [rad], shape (njoints,); default: the scenario's start
+            ``start_index``.
         start_index: which of the scenario's start configurations (also reported).
         mode: "physics" (MuJoCo dynamics) or "kinematic" (planner only, contacts checked).
         scene: a compiled scene of this scenario to reuse (sweep workers compile once).
@@ -197,7 +208,7 @@ def run_episode(
     kin = Kinematics(model)  # measured state
     adr = kin.joint_qpos_adr
     monitor = ClearanceMonitor(kin, scenario.obstacles)
-    traj = Trajectory() if record else None
+    traj = Trajectory(njoints=kin.njoints) if record else None
     st = {
         "contacts": 0,
         "contact_steps": 0,
@@ -389,7 +400,7 @@ def _goal_fault(scenario: Scenario, kin: Kinematics):
     else:
         from .ik import ik_all
 
-        candidates = ik_all(scenario.goal.matrix())
+        candidates = ik_all(scenario.goal.matrix(), kin.robot)
         if len(candidates) == 0:
             return "unreachable", "the goal pose has no inverse-kinematics solution"
     if not obstacles:

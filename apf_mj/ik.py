@@ -1,9 +1,11 @@
-"""Closed-form inverse kinematics of the UR5 for the paper's modified-DH table (:data:`UR5_DH`).
+"""Closed-form inverse kinematics of the UR arms (UR3, UR5, UR10) from their modified-DH tables.
 
 Convention (see :mod:`apf_mj.dh`): ``^{i-1}T_i = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i)
 TransZ(d_i)`` with a = (0, 0, a2, a3, 0, 0), alpha = (0, pi/2, 0, 0, pi/2, -pi/2) and
-d = (d1, 0, 0, d4, d5, d6); a2 = -0.425 m, a3 = -0.39225 m, d1 = 0.089159 m, d4 = 0.10915 m,
-d5 = 0.09465 m, d6 = 0.0823 m. All angles are in [rad], lengths in [m].
+d = (d1, 0, 0, d4, d5, d6); for the paper's UR5 (:data:`UR5_DH`) a2 = -0.425 m, a3 = -0.39225 m,
+d1 = 0.089159 m, d4 = 0.10915 m, d5 = 0.09465 m, d6 = 0.0823 m. The UR3 and UR10 have the same
+structure with other lengths (:mod:`apf_mj.robots`): :class:`URInverseKinematics` takes them from
+the table. All angles are in [rad], lengths in [m].
 
 Derivation for this table (x_i, y_i, z_i are the axes of frame i in the base frame):
 
@@ -47,30 +49,72 @@ import math
 
 import numpy as np
 
-from apf_mj.dh import UR5_DH, dh_transform, fk_flange
+from apf_mj.dh import UR5_DH, DHTable, dh_transform, fk_flange
 from apf_mj.errors import ApfMjError
 
-__all__ = ["UnreachablePoseError", "ik_all", "ik_solutions", "wrap_angle"]
+__all__ = [
+    "MAX_WRIST_REACH",
+    "URInverseKinematics",
+    "UnreachablePoseError",
+    "ik_all",
+    "ik_solutions",
+    "wrap_angle",
+]
 
-_A2 = UR5_DH.a[2]
-_A3 = UR5_DH.a[3]
-_D1 = UR5_DH.d[0]
-_D4 = UR5_DH.d[3]
-_D5 = UR5_DH.d[4]
-_D6 = UR5_DH.d[5]
-_ALPHA4 = UR5_DH.alpha[4]
-_ALPHA5 = UR5_DH.alpha[5]
 
-# Closed form below is derived for exactly this structure; fail loudly if the table changes.
-assert UR5_DH.a[0] == UR5_DH.a[1] == UR5_DH.a[4] == UR5_DH.a[5] == 0.0
-assert UR5_DH.d[1] == UR5_DH.d[2] == 0.0
-assert UR5_DH.alpha[0] == UR5_DH.alpha[2] == UR5_DH.alpha[3] == 0.0
-assert np.isclose(UR5_DH.alpha[1], np.pi / 2) and np.isclose(_ALPHA4, np.pi / 2)
-assert np.isclose(_ALPHA5, -np.pi / 2) and all(o == 0.0 for o in UR5_DH.offset)
+class URInverseKinematics:
+    """The closed form above for one UR-type DH table (the UR3, UR5 and UR10 share it).
 
-#: Largest distance [m] of the wrist centre p5 from the shoulder point (0, 0, d1): the in-plane
-#: links a2, a3, d5 stretched out, plus the out-of-plane offset d4.
-MAX_WRIST_REACH = float(np.hypot(abs(_A2) + abs(_A3) + _D5, _D4))
+    ``solver(pose, q6_free=0.0, tol=1e-9)`` returns every solution, shape (k, 6), as
+    :func:`ik_all` documents; :meth:`solve` also says why when there is none. It is a robot's
+    :attr:`~apf_mj.robots.Robot.ik`.
+
+    Raises:
+        ValueError: the table does not have the structure the closed form is derived for.
+    """
+
+    def __init__(self, table: DHTable, name: str = ""):
+        t = table
+        ok = (
+            t.njoints == 6
+            and t.a[0] == t.a[1] == t.a[4] == t.a[5] == 0.0
+            and t.d[1] == t.d[2] == 0.0
+            and t.alpha[0] == t.alpha[2] == t.alpha[3] == 0.0
+            and np.isclose(t.alpha[1], np.pi / 2)
+            and np.isclose(t.alpha[4], np.pi / 2)
+            and np.isclose(t.alpha[5], -np.pi / 2)
+            and all(o == 0.0 for o in t.offset)
+            and t.a[2] != 0.0
+            and t.a[3] != 0.0
+        )
+        if not ok:
+            raise ValueError(
+                "the UR closed form needs a = (0, 0, a2, a3, 0, 0), alpha = (0, pi/2, 0, 0, "
+                "pi/2, -pi/2), d = (d1, 0, 0, d4, d5, d6) and no offsets"
+            )
+        self.table = table
+        self.name = name
+        self.a2, self.a3 = float(t.a[2]), float(t.a[3])
+        self.d1, self.d4, self.d5, self.d6 = (float(t.d[i]) for i in (0, 3, 4, 5))
+        self.alpha4, self.alpha5 = float(t.alpha[4]), float(t.alpha[5])
+        #: Largest distance [m] of the wrist centre p5 from the shoulder point (0, 0, d1): the
+        #: in-plane links a2, a3, d5 stretched out, plus the out-of-plane offset d4.
+        self.max_wrist_reach = float(np.hypot(abs(self.a2) + abs(self.a3) + self.d5, self.d4))
+
+    def __repr__(self) -> str:
+        return f"URInverseKinematics({self.name or 'custom'})"
+
+    def solve(self, pose, *, q6_free: float = 0.0, tol: float = 1e-9) -> tuple[np.ndarray, str]:
+        """(solutions (k, 6), reason): the reason says why when k == 0, else it is empty."""
+        return _solve(self, _check_pose(pose), float(q6_free), float(tol))
+
+    def __call__(self, pose, *, q6_free: float = 0.0, tol: float = 1e-9) -> np.ndarray:
+        return self.solve(pose, q6_free=q6_free, tol=tol)[0]
+
+
+_UR5_IK = URInverseKinematics(UR5_DH, "ur5")
+#: The UR5's largest wrist-centre reach [m] (:attr:`URInverseKinematics.max_wrist_reach`).
+MAX_WRIST_REACH = _UR5_IK.max_wrist_reach
 
 _VERIFY_POS_TOL = 1e-7  # [m]
 _VERIFY_ROT_TOL = 1e-7  # largest |entry| of R_fk - R_pose
@@ -78,7 +122,7 @@ _DUP_TOL = 1e-6  # [rad], wrap-aware, every joint
 
 
 class UnreachablePoseError(ApfMjError):
-    """No joint configuration of the UR5 reaches the requested flange pose.
+    """No joint configuration of the robot reaches the requested flange pose.
 
     Attributes:
         pose: the requested 4x4 flange transform (a copy), shape (4, 4).
@@ -113,60 +157,62 @@ def _inv_rigid(t: np.ndarray) -> np.ndarray:
     return out
 
 
-def _pose_error(q: np.ndarray, t: np.ndarray) -> tuple[float, float]:
-    f = fk_flange(q)
+def _pose_error(q: np.ndarray, t: np.ndarray, table: DHTable) -> tuple[float, float]:
+    f = fk_flange(q, table)
     return (
         float(np.linalg.norm(f[:3, 3] - t[:3, 3])),
         float(np.max(np.abs(f[:3, :3] - t[:3, :3]))),
     )
 
 
-def _solve(t: np.ndarray, q6_free: float, tol: float) -> tuple[np.ndarray, str]:
-    """All verified solutions (k, 6) and, when k == 0, the reason."""
+def _solve(
+    c: URInverseKinematics, t: np.ndarray, q6_free: float, tol: float
+) -> tuple[np.ndarray, str]:
+    """All verified solutions (k, 6) of solver ``c`` and, when k == 0, the reason."""
     r06 = t[:3, :3]
     p6 = t[:3, 3]
     x6, y6, z6 = r06[:, 0], r06[:, 1], r06[:, 2]
-    p5 = p6 - _D6 * z6
+    p5 = p6 - c.d6 * z6
 
     # Necessary reach condition on the wrist centre.
-    dist5 = float(np.linalg.norm(p5 - np.array([0.0, 0.0, _D1])))
-    if dist5 > MAX_WRIST_REACH + tol:
+    dist5 = float(np.linalg.norm(p5 - np.array([0.0, 0.0, c.d1])))
+    if dist5 > c.max_wrist_reach + tol:
         return np.empty((0, 6)), (
             f"pose out of reach: wrist centre p5 = p6 - d6*z6 at {dist5:.4g} m from the shoulder "
-            f"(0, 0, d1 = {_D1:g} m), the arm reaches at most {MAX_WRIST_REACH:.4g} m"
+            f"(0, 0, d1 = {c.d1:g} m), the arm reaches at most {c.max_wrist_reach:.4g} m"
         )
 
     # q1: p5 . y1 = -d4.
     r = float(np.hypot(p5[0], p5[1]))
-    if r < _D4 - tol:
+    if r < c.d4 - tol:
         return np.empty((0, 6)), (
             f"no real solution for q1: wrist centre at {r:.4g} m from the base z axis, less than "
-            f"the shoulder offset d4 = {_D4:g} m (pose out of reach)"
+            f"the shoulder offset d4 = {c.d4:g} m (pose out of reach)"
         )
     phi = math.atan2(p5[1], p5[0])
-    root = math.sqrt(max(r * r - _D4 * _D4, 0.0))
+    root = math.sqrt(max(r * r - c.d4 * c.d4, 0.0))
 
     candidates = []
     elbow_dists = []
-    for q1 in (phi + math.atan2(_D4, root), phi + math.atan2(_D4, -root)):
+    for q1 in (phi + math.atan2(c.d4, root), phi + math.atan2(c.d4, -root)):
         c1, s1 = math.cos(q1), math.sin(q1)
         c5 = -(c1 * z6[1] - s1 * z6[0])  # -(z6 . y1), y1 = (-s1, c1, 0)
         xy = c1 * x6[1] - s1 * x6[0]
         yy = c1 * y6[1] - s1 * y6[0]
         abs_s5 = math.hypot(xy, yy)
-        t01_inv = _inv_rigid(dh_transform(0.0, 0.0, _D1, q1))
+        t01_inv = _inv_rigid(dh_transform(0.0, 0.0, c.d1, q1))
         for sign in (1.0, -1.0):
             q5 = math.atan2(sign * abs_s5, c5)
             if abs_s5 < tol:
                 q6 = float(q6_free)  # singular wrist: q6 is free, q2, q3, q4 follow it
             else:
                 q6 = math.atan2(sign * yy, -sign * xy)
-            t46 = dh_transform(0.0, _ALPHA4, _D5, q5) @ dh_transform(0.0, _ALPHA5, _D6, q6)
+            t46 = dh_transform(0.0, c.alpha4, c.d5, q5) @ dh_transform(0.0, c.alpha5, c.d6, q6)
             t14 = t01_inv @ t @ _inv_rigid(t46)
             px, pz = float(t14[0, 3]), float(t14[2, 3])
             dist2 = px * px + pz * pz
             elbow_dists.append(math.sqrt(dist2))
-            c3 = (dist2 - _A2 * _A2 - _A3 * _A3) / (2.0 * _A2 * _A3)
+            c3 = (dist2 - c.a2 * c.a2 - c.a3 * c.a3) / (2.0 * c.a2 * c.a3)
             if abs(c3) > 1.0 + tol:
                 continue
             c3 = min(max(c3, -1.0), 1.0)
@@ -174,12 +220,12 @@ def _solve(t: np.ndarray, q6_free: float, tol: float) -> tuple[np.ndarray, str]:
             q234 = math.atan2(t14[2, 0], t14[0, 0])
             for s3 in (s3_abs, -s3_abs):
                 q3 = math.atan2(s3, c3)
-                q2 = math.atan2(pz, px) - math.atan2(_A3 * s3, _A2 + _A3 * c3)
+                q2 = math.atan2(pz, px) - math.atan2(c.a3 * s3, c.a2 + c.a3 * c3)
                 q4 = q234 - q2 - q3
                 candidates.append((q1, q2, q3, q4, q5, q6))
 
     if not candidates:
-        lo, hi = abs(abs(_A2) - abs(_A3)), abs(_A2) + abs(_A3)
+        lo, hi = abs(abs(c.a2) - abs(c.a3)), abs(c.a2) + abs(c.a3)
         dists = ", ".join(f"{d:.4g}" for d in elbow_dists)
         return np.empty((0, 6)), (
             f"pose out of reach: the elbow cannot close for any shoulder/wrist branch (joint-4 "
@@ -193,7 +239,7 @@ def _solve(t: np.ndarray, q6_free: float, tol: float) -> tuple[np.ndarray, str]:
             np.all(np.abs(wrap_angle(np.asarray(verified) - q)) < _DUP_TOL, axis=1)
         ):
             continue  # duplicate of a solution already verified: skip the FK check
-        ep, er = _pose_error(q, t)
+        ep, er = _pose_error(q, t, c.table)
         if ep < _VERIFY_POS_TOL and er < _VERIFY_ROT_TOL:
             verified.append(q)
         else:
@@ -210,15 +256,35 @@ def _solve(t: np.ndarray, q6_free: float, tol: float) -> tuple[np.ndarray, str]:
     return sols[order], ""
 
 
-def _run(pose, *, q6_free: float = 0.0, tol: float = 1e-9) -> tuple[np.ndarray, str]:
-    return _solve(_check_pose(pose), float(q6_free), float(tol))
+def _robot(robot):
+    """The Robot ``robot`` names (a Robot, a registry name, or None: the UR5)."""
+    from apf_mj.robots import UR5, get_robot
+
+    if robot is None:
+        return UR5
+    return get_robot(robot) if isinstance(robot, str) else robot
 
 
-def ik_all(pose: np.ndarray, *, q6_free: float = 0.0, tol: float = 1e-9) -> np.ndarray:
-    """All joint solutions of the UR5 for one flange pose.
+def _run(pose, robot=None, **kw) -> tuple[np.ndarray, str]:
+    r = _robot(robot)
+    solver = r.ik
+    if isinstance(solver, URInverseKinematics):
+        return solver.solve(pose, **kw)
+    if solver is None:
+        raise ValueError(f"robot {r.name!r} has no inverse kinematics (its Robot.ik is None)")
+    # Another arm's own solver: called with the pose only (the keywords are the closed form's).
+    sols = np.asarray(solver(_check_pose(pose)), dtype=float).reshape(-1, r.njoints)
+    return sols, "" if len(sols) else f"no inverse-kinematics solution for the {r.name}"
+
+
+def ik_all(pose: np.ndarray, robot=None, *, q6_free: float = 0.0, tol: float = 1e-9) -> np.ndarray:
+    """All joint solutions of a robot (default: the UR5) for one flange pose.
 
     Args:
-        pose: ^0T_6, the 4x4 homogeneous flange transform (rotation block, position [m]).
+        pose: ^0T_n, the 4x4 homogeneous flange transform (rotation block, position [m]).
+        robot: a :class:`~apf_mj.robots.Robot` or its registry name ("ur3", "ur5", "ur10");
+            None is the UR5. The UR arms use the closed form above with their DH table; a
+            robot with another ``ik`` callable gets it called with the pose alone.
         q6_free: q6 [rad] used when the wrist is singular (|sin q5| < tol), where only q4 +- q6
             is determined.
         tol: numerical slack: the wrist is singular when |sin q5| < tol, cos q3 up to tol beyond
@@ -232,22 +298,22 @@ def ik_all(pose: np.ndarray, *, q6_free: float = 0.0, tol: float = 1e-9) -> np.n
         rounding to 1e-9 rad. Empty (shape (0, 6)) when the pose is unreachable.
 
     Raises:
-        ValueError: pose is not a finite 4x4 array.
+        ValueError: pose is not a finite 4x4 array, or the robot has no IK.
     """
-    return _run(pose, q6_free=q6_free, tol=tol)[0]
+    return _run(pose, robot, q6_free=q6_free, tol=tol)[0]
 
 
-def ik_solutions(pose: np.ndarray, **kw) -> np.ndarray:
-    """Like :func:`ik_all` (same keyword arguments), but never empty.
+def ik_solutions(pose: np.ndarray, robot=None, **kw) -> np.ndarray:
+    """Like :func:`ik_all` (same arguments), but never empty.
 
     Returns:
         Array of shape (k, 6), 1 <= k <= 8, joint angles [rad].
 
     Raises:
         UnreachablePoseError: no solution; the message says why (out of reach, no real q1, ...).
-        ValueError: pose is not a finite 4x4 array.
+        ValueError: pose is not a finite 4x4 array, or the robot has no IK.
     """
-    sols, reason = _run(pose, **kw)
+    sols, reason = _run(pose, robot, **kw)
     if len(sols) == 0:
         raise UnreachablePoseError(np.asarray(pose, dtype=float), reason)
     return sols

@@ -15,30 +15,42 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from .robot import JOINT_NAMES, LINK_NAMES, UR5_CAPSULES
+from .robot import robot_of_model
+from .robots import Robot, get_robot
 from .rotations import matrix_to_quat
 
 __all__ = ["Kinematics"]
 
 
 class Kinematics:
-    """Kinematics of the UR5 in ``model`` (which may also hold obstacles, floor, cameras).
+    """Kinematics of the robot in ``model`` (which may also hold obstacles, floor, cameras).
 
     Args:
-        model: a compiled model containing the UR5 built by :func:`apf_mj.robot.ur5_spec`.
+        model: a compiled model containing a robot built by :func:`apf_mj.robot.robot_spec`.
+        robot: its :class:`~apf_mj.robots.Robot` (or registry name); by default the one the
+            model names (:func:`apf_mj.robot.robot_of_model`), so every scene's kinematics
+            finds its robot by itself.
+
+    Attributes:
+        robot: the robot description; ``robot.njoints`` is n below.
     """
 
-    def __init__(self, model: mujoco.MjModel):
+    def __init__(self, model: mujoco.MjModel, robot: Robot | str | None = None):
+        if robot is None:
+            robot = robot_of_model(model)
+        elif isinstance(robot, str):
+            robot = get_robot(robot)
+        self.robot = robot
         self.model = model
         self.data = mujoco.MjData(model)
         try:
-            self._jnt = np.array([model.joint(n).id for n in JOINT_NAMES])
-            self._link_body = np.array([model.body(n).id for n in LINK_NAMES])
+            self._jnt = np.array([model.joint(n).id for n in robot.joint_names])
+            self._link_body = np.array([model.body(n).id for n in robot.link_names])
             self._site = model.site("flange").id
-            cap_geoms = [model.geom(c.name).id for c in UR5_CAPSULES]
+            cap_geoms = [model.geom(c.name).id for c in robot.capsules]
         except KeyError as exc:
             raise ValueError(
-                f"model has no UR5 element {exc}; build it with apf_mj.robot"
+                f"model has no {robot.name} element {exc}; build it with apf_mj.robot"
             ) from None
         self._qadr = model.jnt_qposadr[self._jnt]
         self._dofadr = model.jnt_dofadr[self._jnt]
@@ -46,15 +58,17 @@ class Kinematics:
         self._cap_half = model.geom_size[self._cap_geom, 1].copy()
         self.capsule_radius = model.geom_size[self._cap_geom, 0].copy()
         """Radii [m] of the link capsules, shape (ncapsules,)."""
-        self.capsule_link = np.array([c.link for c in UR5_CAPSULES])
-        """Link (1..6) that carries each capsule, shape (ncapsules,)."""
-        self.capsule_names = tuple(c.name for c in UR5_CAPSULES)
-        self.q = np.zeros(6)
-        self._joint_numbers = np.arange(1, 7)
+        self.capsule_link = np.array([c.link for c in robot.capsules])
+        """Link (1..n) that carries each capsule, shape (ncapsules,)."""
+        self.capsule_names = tuple(c.name for c in robot.capsules)
+        self.njoints = robot.njoints
+        """n, the robot's number of joints (and links)."""
+        self.q = np.zeros(self.njoints)
+        self._joint_numbers = np.arange(1, self.njoints + 1)
 
     # ----------------------------------------------------------------------------------------
     def update(self, q) -> None:
-        """Set the joint angles q [rad], shape (6,), and recompute all frames (mj_kinematics)."""
+        """Set the joint angles q [rad], shape (n,), and recompute all frames (mj_kinematics)."""
         q = np.asarray(q, dtype=float)
         self.q = q.copy()
         self.data.qpos[self._qadr] = q
@@ -62,11 +76,11 @@ class Kinematics:
 
     # ---- flange ------------------------------------------------------------------------------
     def flange_pos(self) -> np.ndarray:
-        """Flange position [m], shape (3,): the translation of ^0T_6, Eq. (1)."""
+        """Flange position [m], shape (3,): the translation of ^0T_n, Eq. (1)."""
         return self.data.site_xpos[self._site].copy()
 
     def flange_mat(self) -> np.ndarray:
-        """Flange orientation, 3x3 rotation matrix of ^0T_6."""
+        """Flange orientation, 3x3 rotation matrix of ^0T_n."""
         return self.data.site_xmat[self._site].reshape(3, 3).copy()
 
     def flange_quat(self) -> np.ndarray:
@@ -74,7 +88,7 @@ class Kinematics:
         return matrix_to_quat(self.flange_mat())
 
     def flange_pose(self) -> np.ndarray:
-        """^0T_6 as a 4x4 homogeneous matrix."""
+        """^0T_n as a 4x4 homogeneous matrix."""
         t = np.eye(4)
         t[:3, :3] = self.flange_mat()
         t[:3, 3] = self.flange_pos()
@@ -82,12 +96,12 @@ class Kinematics:
 
     # ---- frames and points -------------------------------------------------------------------
     def link_frame(self, link: int) -> tuple[np.ndarray, np.ndarray]:
-        """World position [m] (3,) and rotation (3, 3) of DH frame ``link`` (1..6)."""
+        """World position [m] (3,) and rotation (3, 3) of DH frame ``link`` (1..n)."""
         b = self._link_body[self._check_link(link) - 1]
         return self.data.xpos[b].copy(), self.data.xmat[b].reshape(3, 3).copy()
 
     def point(self, link: int, local) -> np.ndarray:
-        """World position [m] of a point given in DH frame ``link`` (1..6), shape (3,)."""
+        """World position [m] of a point given in DH frame ``link`` (1..n), shape (3,)."""
         pos, rot = self.link_frame(link)
         return pos + rot @ np.asarray(local, dtype=float)
 
@@ -105,17 +119,18 @@ class Kinematics:
 
         Args:
             points: world points [m], shape (n, 3).
-            links: the link (1..6) each point is attached to, shape (n,).
+            links: the link (1..n_joints) each point is attached to, shape (n,).
 
         Returns:
-            Array (n, 3, 6): column j is z_j x (p - o_j) for the joints j <= link, zero after.
+            Array (n, 3, n_joints): column j is z_j x (p - o_j) for the joints j <= link, zero
+            after.
         """
         points = np.asarray(points, dtype=float).reshape(-1, 3)
         links = np.asarray(links).reshape(-1)
-        axes = self.data.xaxis[self._jnt]  # (6, 3), z_{j} in the world
-        anchors = self.data.xanchor[self._jnt]  # (6, 3), origin o_j on the axis
-        r = points[:, None, :] - anchors[None, :, :]  # (n, 6, 3)
-        jac = np.empty((len(points), 3, 6))
+        axes = self.data.xaxis[self._jnt]  # (n_joints, 3), z_{j} in the world
+        anchors = self.data.xanchor[self._jnt]  # (n_joints, 3), origin o_j on the axis
+        r = points[:, None, :] - anchors[None, :, :]  # (n, n_joints, 3)
+        jac = np.empty((len(points), 3, self.njoints))
         # z x r written out: np.cross costs ~30 us of overhead on arrays this small.
         jac[:, 0] = axes[:, 1] * r[:, :, 2] - axes[:, 2] * r[:, :, 1]
         jac[:, 1] = axes[:, 2] * r[:, :, 0] - axes[:, 0] * r[:, :, 2]
@@ -124,23 +139,23 @@ class Kinematics:
         return jac
 
     def angular_jacobian(self, link: int) -> np.ndarray:
-        """Angular Jacobian J_w of Eq. (4)/(7) for a point on ``link``, shape (3, 6)."""
+        """Angular Jacobian J_w of Eq. (4)/(7) for a point on ``link``, shape (3, n)."""
         link = self._check_link(link)
         jw = self.data.xaxis[self._jnt].T.copy()
         jw[:, link:] = 0.0
         return jw
 
     def point_jacobian(self, link: int, point, *, paper_order: bool = False) -> np.ndarray:
-        """6x6 Jacobian of a world point on ``link``: rows [J_v; J_w], or [J_w; J_v] (Eq. 3)."""
+        """6 x n Jacobian of a world point on ``link``: rows [J_v; J_w], or [J_w; J_v] (Eq. 3)."""
         jv = self.linear_jacobians(np.asarray(point, dtype=float)[None], [link])[0]
         jw = self.angular_jacobian(link)
         return np.vstack([jw, jv] if paper_order else [jv, jw])
 
     def flange_jacobian(self) -> np.ndarray:
-        """6x6 Jacobian of the flange: rows [J_v; J_w] (MuJoCo order). Every joint moves it."""
+        """6 x n Jacobian of the flange: rows [J_v; J_w] (MuJoCo order). Every joint moves it."""
         axes = self.data.xaxis[self._jnt]
-        r = self.data.site_xpos[self._site] - self.data.xanchor[self._jnt]  # (6, 3)
-        jac = np.empty((6, 6))
+        r = self.data.site_xpos[self._site] - self.data.xanchor[self._jnt]  # (n, 3)
+        jac = np.empty((6, self.njoints))
         jac[0] = axes[:, 1] * r[:, 2] - axes[:, 2] * r[:, 1]
         jac[1] = axes[:, 2] * r[:, 0] - axes[:, 0] * r[:, 2]
         jac[2] = axes[:, 0] * r[:, 1] - axes[:, 1] * r[:, 0]
@@ -150,22 +165,21 @@ class Kinematics:
     # ---- helpers -----------------------------------------------------------------------------
     @property
     def joint_qpos_adr(self) -> np.ndarray:
-        """Addresses of the six robot joints in ``qpos``, shape (6,)."""
+        """Addresses of the robot's joints in ``qpos``, shape (n,)."""
         return self._qadr.copy()
 
     @property
     def joint_dof_adr(self) -> np.ndarray:
-        """Addresses of the six robot joints in ``qvel``, shape (6,)."""
+        """Addresses of the robot's joints in ``qvel``, shape (n,)."""
         return self._dofadr.copy()
 
     @property
     def link_body_ids(self) -> np.ndarray:
-        """Body ids of links 1..6, shape (6,)."""
+        """Body ids of links 1..n, shape (n,)."""
         return self._link_body.copy()
 
-    @staticmethod
-    def _check_link(link: int) -> int:
+    def _check_link(self, link: int) -> int:
         link = int(link)
-        if not 1 <= link <= 6:
-            raise ValueError(f"link must be in 1..6, got {link}")
+        if not 1 <= link <= self.njoints:
+            raise ValueError(f"link must be in 1..{self.njoints}, got {link}")
         return link

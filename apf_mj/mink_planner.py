@@ -4,8 +4,8 @@ Each step solves mink's QP (daqp): a FrameTask pulling the flange to the goal po
 ConfigurationLimit (joint ranges), a VelocityLimit and a CollisionAvoidanceLimit between every
 link capsule and every obstacle geom (the gantry's 32 prisms, the sphere, the floor), then
 integrates the velocity. Steps are planner steps like the APF planner's: ``dt`` = 1 step, and
-the velocity limit is ``step_size / sqrt(6)`` [rad] per joint and step, so neither planner
-moves the joints by more than C = ``step_size`` (in norm) per step.
+the velocity limit is ``step_size / sqrt(n)`` [rad] per joint and step (n joints), so neither
+planner moves the joints by more than C = ``step_size`` (in norm) per step.
 
 mink's collision bound is J_n v <= gain (d - d_min) / dt: a velocity bound, so over one step of
 ``dt`` the distance may close by at most gain (d - d_min), whatever ``dt`` is. The suite checks
@@ -40,6 +40,7 @@ class MinkPlanner:
             ) from None
         self.settings = settings
         self.kin = Kinematics(model)
+        n = self.kin.njoints
         self.configuration = mink.Configuration(model)
         self.task = mink.FrameTask(
             "flange",
@@ -58,11 +59,11 @@ class MinkPlanner:
         self.goal_quat = np.asarray(goal.quat, dtype=float)
         robot = [model.geom(i).name for i in range(model.ngeom) if model.geom_contype[i] == 1]
         others = [model.geom(i).name for i in range(model.ngeom) if model.geom_contype[i] == 2]
-        joints = [model.joint(i).name for i in range(model.njnt)]
+        joints = list(self.kin.robot.joint_names)
         self.limits = [
             mink.ConfigurationLimit(model),
-            # |v_j| <= C / sqrt(6) for every joint: |dq| <= C per step, as the APF step's bound
-            mink.VelocityLimit(model, {j: settings.step_size / np.sqrt(6.0) for j in joints}),
+            # |v_j| <= C / sqrt(n) for every joint: |dq| <= C per step, as the APF step's bound
+            mink.VelocityLimit(model, {j: settings.step_size / np.sqrt(n) for j in joints}),
             mink.CollisionAvoidanceLimit(
                 model,
                 [(robot, others)],
@@ -72,16 +73,17 @@ class MinkPlanner:
         ]
         self._mink = mink
         self._adr = self.kin.joint_qpos_adr
-        self.q_min = model.jnt_range[:, 0].copy()
-        self.q_max = model.jnt_range[:, 1].copy()
-        self.reset(np.zeros(6))
+        jnt = [model.joint(name).id for name in joints]
+        self.q_min = model.jnt_range[jnt, 0].copy()
+        self.q_max = model.jnt_range[jnt, 1].copy()
+        self.reset(np.zeros(n))
 
     def reset(self, q0) -> None:
         self.q = np.clip(np.asarray(q0, dtype=float), self.q_min, self.q_max)
         q = self.configuration.q.copy()
         q[self._adr] = self.q
         self.configuration.update(q)
-        self._window = _Window(self.settings.minimum_horizon)
+        self._window = _Window(self.settings.minimum_horizon, self.kin.njoints)
         self.local_minima = 0
         self.escapes = 0
         self.steps = 0

@@ -45,7 +45,7 @@ Choices where the paper is silent or does not work as printed (also in the READM
   from the obstacle), or a horizontal perpendicular when there is none; successive escapes cycle
   through +-that direction and +-F_att x it.
 * Joint limits (the paper leaves them to future work): q is clamped to the model's ranges.
-* The floor (absent from the paper's scenes) repels links 2-6 like an obstacle
+* The floor (absent from the paper's scenes) repels links 2-n like an obstacle
   (``avoid_floor``), with the same gain and its own, shorter influence distance
   (``floor_influence_distance``): the Table 3 goal holds the flange 9 cm above the floor.
 """
@@ -75,7 +75,7 @@ _TIE = 1e-9  # [m] samples this close to a link's nearest one count as tied
 class StepInfo:
     """What one planner step saw and did."""
 
-    q: np.ndarray  # q_{n+1} [rad], shape (6,)
+    q: np.ndarray  # q_{n+1} [rad], shape (njoints,)
     position_error: float  # [m], at q_n
     orientation_error: float  # [rad], at q_n
     reached: bool  # q_n is within both tolerances (q_{n+1} = q_n then)
@@ -91,7 +91,9 @@ class APFPlanner:
     """The APF planner on a compiled scene.
 
     Args:
-        model: compiled model containing the UR5 (and whatever else).
+        model: compiled model containing a robot built by :func:`apf_mj.robot.robot_spec` (and
+            whatever else); the robot's description comes from the model
+            (:class:`~apf_mj.kinematics.Kinematics`).
         obstacles: the scenario's obstacles.
         goal: the flange goal pose.
         settings: planner settings.
@@ -100,34 +102,33 @@ class APFPlanner:
     def __init__(self, model: mujoco.MjModel, obstacles, goal: Pose, settings: PlannerSettings):
         self.settings = settings
         self.kin = Kinematics(model)
+        self.robot = self.kin.robot
+        n = self.robot.njoints
         self.fields = [make_field(o, settings.gantry_field) for o in obstacles]
         # Which links each field acts on: all, except that the floor does not act on link 1
         # (the shoulder turns about the vertical axis and cannot move away from the floor).
-        self._field_links = [np.ones(6, dtype=bool) for _ in self.fields]
+        self._field_links = [np.ones(n, dtype=bool) for _ in self.fields]
         self._n_obstacles = len(self.fields)
         self._influence = [settings.influence_distance] * len(self.fields)
         if settings.avoid_floor:
             self.fields.append(make_field(Floor()))
-            self._field_links.append(np.arange(1, 7) > 1)
+            self._field_links.append(np.arange(1, n + 1) > 1)
             self._influence.append(settings.floor_influence_distance)
         self.goal_pos = np.asarray(goal.position, dtype=float)
         self.goal_quat = np.asarray(goal.quat, dtype=float)
-        jnt = [
-            model.joint(n).id
-            for n in ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
-        ]
+        jnt = [model.joint(name).id for name in self.robot.joint_names]
         self.q_min = model.jnt_range[jnt, 0].copy()
         self.q_max = model.jnt_range[jnt, 1].copy()
 
         self.samples = CapsuleSamples(self.kin, settings.sample_spacing)
-        self._links = np.arange(1, 7)
-        self.reset(np.zeros(6))
+        self._links = np.arange(1, n + 1)
+        self.reset(np.zeros(n))
 
     # -------------------------------------------------------------------------------------
     def reset(self, q0) -> None:
-        """Start planning from q0 [rad], shape (6,)."""
+        """Start planning from q0 [rad], shape (njoints,)."""
         self.q = np.clip(np.asarray(q0, dtype=float), self.q_min, self.q_max)
-        self._window = _Window(self.settings.minimum_horizon)
+        self._window = _Window(self.settings.minimum_horizon, self.robot.njoints)
         self._escape_left = 0
         self._escape_dir = np.zeros(3)
         self.local_minima = 0
@@ -154,7 +155,7 @@ class APFPlanner:
             clear = field.distance(pts) - smp.radius
             if fi < self._n_obstacles:
                 min_clear = min(min_clear, float(clear.min()))
-            per_link = np.append(clear, np.inf)[smp.link_index]  # (6, width)
+            per_link = np.append(clear, np.inf)[smp.link_index]  # (njoints, width)
             # The first sample within _TIE of the link's minimum: samples along a capsule
             # parallel to a surface tie, and a tolerance keeps the choice from hanging on
             # rounding (FastAPFPlanner breaks ties the same way).
@@ -205,17 +206,18 @@ class APFPlanner:
             return StepInfo(self.q.copy(), att.position_error, ang_err, True, len(links), min_clear)
 
         # Eq. (13) and the weights of Eq. (15) (see the module docstring).
-        t_rep = np.zeros(6)
-        alpha_rep = np.zeros(6)
+        n = self.robot.njoints
+        t_rep = np.zeros(n)
+        alpha_rep = np.zeros(n)
         f_rep_sum = np.zeros(3)
         if len(links):
             forces = self.repulsive_forces(points, clear, radius, fidx)
-            jac = kin.linear_jacobians(points, links)  # (k, 3, 6)
+            jac = kin.linear_jacobians(points, links)  # (k, 3, n)
             t_rep = np.einsum("kij,ki->j", jac, forces)
             if s.paper_weights:
                 alpha_rep = (np.abs(jac).sum(axis=1) / np.maximum(clear, 1e-3)[:, None]).sum(0)
             else:
-                alpha_rep = np.ones(6)
+                alpha_rep = np.ones(n)
             f_rep_sum = forces.sum(axis=0)
 
         scale = min(
@@ -322,17 +324,18 @@ class APFPlanner:
 class _Window:
     """The last ``size`` configurations, with running sums: O(1) spread and mean step per step."""
 
-    def __init__(self, size: int):
+    def __init__(self, size: int, njoints: int):
         self.size = size
-        self._q = np.zeros((size, 6))
+        self.njoints = njoints
+        self._q = np.zeros((size, njoints))
         self._steps = np.zeros(size)
         self.clear()
 
     def clear(self) -> None:
         self._n = 0
         self._i = 0
-        self._sum = np.zeros(6)
-        self._sumsq = np.zeros(6)
+        self._sum = np.zeros(self.njoints)
+        self._sumsq = np.zeros(self.njoints)
         self._step_sum = 0.0
         self._last = None
 

@@ -9,9 +9,21 @@ import mujoco
 
 from .settings import PlannerSettings
 
-__all__ = ["ALGORITHMS", "make_planner"]
+__all__ = ["ALGORITHMS", "fast_kernels_support", "make_planner"]
 
 ALGORITHMS = ("apf", "apf-khatib", "mink")
+
+
+def fast_kernels_support(robot) -> bool:
+    """Whether the compiled kernels (:mod:`apf_mj.fast_planner`) can run ``robot``.
+
+    They still carry the UR5's DH table, so other robots get the numpy reference planner and
+    the numpy clearance monitor (the same results, slower) until the kernels take the table from
+    the :class:`~apf_mj.robots.Robot`.
+    """
+    from .dh import UR5_DH
+
+    return robot.dh == UR5_DH
 
 
 def make_planner(model: mujoco.MjModel, obstacles, goal, settings: PlannerSettings):
@@ -37,8 +49,9 @@ def make_planner(model: mujoco.MjModel, obstacles, goal, settings: PlannerSettin
         raise ValueError(f"algorithm: expected one of {list(ALGORITHMS)}, got {algorithm!r}")
     if settings.implementation == "fast":
         from .fast_planner import FastAPFPlanner, numba_available
+        from .robot import robot_of_model
 
-        if numba_available():
+        if numba_available() and fast_kernels_support(robot_of_model(model)):
             return FastAPFPlanner(model, obstacles, goal, settings)
     from .planner import APFPlanner
 

@@ -10,16 +10,12 @@ import numpy as np
 
 from .errors import ApfMjError
 
-__all__ = ["plot_episode"]
+__all__ = ["joint_labels", "plot_episode"]
 
-JOINT_LABELS = (
-    "q1 shoulder pan",
-    "q2 shoulder lift",
-    "q3 elbow",
-    "q4 wrist 1",
-    "q5 wrist 2",
-    "q6 wrist 3",
-)
+
+def joint_labels(robot) -> tuple[str, ...]:
+    """Legend labels of a robot's joints: "q1 shoulder pan", ..., one per joint."""
+    return tuple(f"q{j + 1} {name.replace('_', ' ')}" for j, name in enumerate(robot.joint_names))
 
 
 def _pyplot():
@@ -55,8 +51,9 @@ def plot_episode(traj, result, scenario, out_dir, stem: str) -> list[Path]:
     paths = []
 
     fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
-    for j in range(6):
-        ax.plot(t, a["q"][:, j], label=JOINT_LABELS[j])
+    labels = joint_labels(scenario.robot_description)
+    for j, label in enumerate(labels):
+        ax.plot(t, a["q"][:, j], label=label)
     _mark_events(ax, traj.events)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("joint angle [rad]")

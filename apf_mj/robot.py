@@ -1,103 +1,56 @@
-"""The UR5 as an MJCF model, written from the paper's modified-DH table (Table 1).
+"""Any :class:`~apf_mj.robots.Robot` as an MJCF model, written from its modified-DH table.
 
 Each DH frame R_i becomes a body that carries hinge joint i about its local z axis; the body's
 fixed placement in its parent is RotX(alpha_{i-1}) TransX(a_{i-1}) TransZ(d_i), which is the matrix
-printed before Eq. (1) at theta_i = 0. The flange site sits at the origin of frame 6, so the site
-pose is ^0T_6 of Eq. (1).
+printed before Eq. (1) at theta_i = 0. The ``flange`` site sits at the origin of the last frame,
+so the site pose is ^0T_n of Eq. (1).
 
-Collision geometry (the paper's "poly-articulated cylinders"): capsules along each link, at the
-real UR5's offsets along the joint axes (shoulder 0.13585, elbow -0.1197, wrist 0.093: their sum
-is Table 1's d_4 = 0.10915), so thick links keep their true place and the kinematics stays exactly
-Table 1's. Radii, masses, joint ranges and servo gains are the public UR5 data in REFERENCE.md.
+Collision geometry (the paper's "poly-articulated cylinders") is the robot's capsules; masses,
+joint ranges and servo gains are the robot's (:mod:`apf_mj.robots`, README "Robots"). The model
+names its robot in a custom text element (:data:`ROBOT_TEXT`), so :func:`robot_of_model` (and
+:class:`~apf_mj.kinematics.Kinematics`) find the description of any scene built on it.
 
-Run ``python -m apf_mj.robot`` to rewrite ``models/ur5.xml``; a test keeps that file in sync.
+``apf-mj model`` (or ``python -m apf_mj.robot``) rewrites ``models/<robot>.xml`` for every robot;
+a test keeps those files in sync.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from .dh import UR5_DH, DHTable
+from .dh import DHTable
+from .robots import ROBOTS, UR5, Capsule, Robot, get_robot
 
 __all__ = [
     "JOINT_NAMES",
     "JOINT_RANGES",
     "LINK_NAMES",
     "HOME_Q",
+    "ROBOT_TEXT",
     "UR5_CAPSULES",
     "Capsule",
+    "model_xml",
+    "robot_of_model",
+    "robot_spec",
     "ur5_spec",
     "write_model",
+    "write_models",
     "MODEL_PATH",
 ]
 
-JOINT_NAMES = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
-LINK_NAMES = (
-    "shoulder_link",
-    "upper_arm_link",
-    "forearm_link",
-    "wrist_1_link",
-    "wrist_2_link",
-    "wrist_3_link",
-)
-# UR's upright "home": arm straight up, wrist folded. Clear of the floor.
-HOME_Q = (0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0)
+#: Name of the model's custom text element that holds the robot's registry name.
+ROBOT_TEXT = "apf_mj_robot"
 
-MODEL_PATH = Path(__file__).resolve().parents[1] / "models" / "ur5.xml"
-
-# Public UR5 data (REFERENCE.md).
-_MASSES = (3.7, 8.393, 2.33, 1.219, 1.219, 0.1879)  # [kg], links 1..6
-_BASE_MASS = 4.0
-_RANGES = ((-2 * np.pi, 2 * np.pi),) * 2 + ((-np.pi, np.pi),) + ((-2 * np.pi, 2 * np.pi),) * 3
-#: (low, high) [rad] of each joint, in JOINT_NAMES order: the model's joint and servo ranges.
-JOINT_RANGES: tuple[tuple[float, float], ...] = tuple((float(lo), float(hi)) for lo, hi in _RANGES)
-_KP = (11000.0, 11000.0, 3500.0, 560.0, 560.0, 560.0)  # [N m / rad]
-_KV = (840.0, 840.0, 110.0, 17.0, 17.0, 17.0)  # [N m s / rad]
-_FORCE = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)  # [N m]
-_ARMATURE = 0.1  # [kg m^2]
-
-# Offsets of the real links along the joint axes [m] (see module docstring).
-_SHOULDER_OFFSET = 0.13585
-_FOREARM_OFFSET = _SHOULDER_OFFSET - 0.1197  # 0.01625
-
-
-@dataclass(frozen=True)
-class Capsule:
-    """A collision capsule on link ``link`` (1..6), from p0 to p1 [m] in that link's DH frame."""
-
-    name: str
-    link: int
-    p0: tuple[float, float, float]
-    p1: tuple[float, float, float]
-    radius: float  # [m]
-
-
-def _capsules(t: DHTable) -> tuple[Capsule, ...]:
-    a2, a3 = t.a[2], t.a[3]
-    d4, d5, d6 = t.d[3], t.d[4], t.d[5]
-    wrist3_len = 0.0223  # flange cylinder length [m]
-    return (
-        # Frame 1: joint 2's axis is -y_1; the upper arm lies 0.13585 along it.
-        Capsule("shoulder", 1, (0, 0, 0), (0, -_SHOULDER_OFFSET, 0), 0.0595),
-        Capsule("upper_arm", 2, (0, 0, _SHOULDER_OFFSET), (a2, 0, _SHOULDER_OFFSET), 0.050),
-        # Elbow housing on joint 3's axis (z_3), from the upper arm's line to the forearm's.
-        Capsule("elbow", 3, (0, 0, _SHOULDER_OFFSET), (0, 0, _FOREARM_OFFSET), 0.0595),
-        Capsule("forearm", 3, (0, 0, _FOREARM_OFFSET), (a3, 0, _FOREARM_OFFSET), 0.0375),
-        # Wrist 1 housing on joint 4's axis, from the forearm's line up to frame 4 (d_4).
-        Capsule("wrist_1", 4, (0, 0, _FOREARM_OFFSET - d4), (0, 0, 0), 0.0389),
-        # Frame 4 -> frame 5 lies along joint 5's axis (z_5): d_5.
-        Capsule("wrist_2_housing", 5, (0, 0, -d5), (0, 0, 0), 0.039),
-        # Frame 5 -> frame 6 lies along joint 6's axis, +y_5: d_6, the flange cylinder at its end.
-        Capsule("wrist_2", 5, (0, 0, 0), (0, d6 - wrist3_len, 0), 0.039),
-        Capsule("wrist_3", 6, (0, 0, -wrist3_len), (0, 0, 0), 0.043),
-    )
-
-
-UR5_CAPSULES = _capsules(UR5_DH)
+# The UR5's values under their old names, for callers that predate apf_mj.robots.
+JOINT_NAMES = UR5.joint_names
+LINK_NAMES = UR5.link_names
+HOME_Q = UR5.home_q
+JOINT_RANGES: tuple[tuple[float, float], ...] = UR5.joint_ranges
+UR5_CAPSULES = UR5.capsules
+MODEL_PATH = UR5.model_path
 
 
 def _rotx_quat(alpha: float) -> list[float]:
@@ -124,19 +77,22 @@ def _cylinder_inertia(mass: float, p0, p1, radius: float) -> tuple[list[float], 
     return ((p0 + p1) / 2).tolist(), [float(x) for x in full]
 
 
-def ur5_spec(table: DHTable = UR5_DH) -> mujoco.MjSpec:
-    """A fresh MjSpec of the UR5 (no floor, no obstacles): bodies, joints, capsules, actuators."""
-    if table.njoints != 6:
-        raise ValueError(f"the UR5 model needs a 6-joint DH table, got {table.njoints} joints")
+def robot_spec(robot: Robot | str = UR5) -> mujoco.MjSpec:
+    """A fresh MjSpec of ``robot`` (a Robot or its registry name; no floor, no obstacles):
+    bodies, joints, capsules, actuators, the ``flange`` site, the ``home`` keyframe."""
+    if isinstance(robot, str):
+        robot = get_robot(robot)
+    table: DHTable = robot.dh
+    n = robot.njoints
     spec = mujoco.MjSpec()
-    spec.modelname = "ur5"
+    spec.modelname = robot.name
     spec.compiler.degree = False
     spec.compiler.autolimits = True
     spec.option.timestep = 0.002
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
     main = spec.default
-    main.joint.armature = _ARMATURE
+    main.joint.armature = robot.armature
     main.geom.contype = 0
     main.geom.conaffinity = 0
     visual = spec.add_default("visual", main)
@@ -151,40 +107,49 @@ def ur5_spec(table: DHTable = UR5_DH) -> mujoco.MjSpec:
     collision.geom.conaffinity = 2
     collision.geom.rgba = [0.8, 0.3, 0.3, 0.5]
 
+    base_radius, base_half = robot.base_size
     body = spec.worldbody.add_body(name="base", pos=[0, 0, 0])
-    body.mass = _BASE_MASS
-    body.ipos = [0, 0, 0.04]
-    body.fullinertia = [0.0072, 0.0072, 0.0113, 0, 0, 0]
+    body.mass = robot.base_mass
+    # The base is welded to the world: its inertia only enters the rounding of the dynamics.
+    if robot.base_inertia is not None:
+        com_z, ixx, iyy, izz = robot.base_inertia
+        body.ipos = [0, 0, com_z]
+        body.fullinertia = [ixx, iyy, izz, 0, 0, 0]
+    else:  # a solid cylinder
+        body.ipos = [0, 0, base_half]
+        body.fullinertia = _cylinder_inertia(
+            robot.base_mass, (0, 0, 0), (0, 0, 2 * base_half), base_radius
+        )[1]
     body.add_geom(
         name="base_visual",
         default=visual,
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[0.075, 0.043, 0],
-        pos=[0, 0, 0.043],
+        size=[base_radius, base_half, 0],
+        pos=[0, 0, base_half],
         rgba=[0.2, 0.2, 0.25, 1],
     )
 
     link_colors = ([0.25, 0.45, 0.75, 1], [0.75, 0.78, 0.82, 1])
-    for i in range(6):
+    for i in range(n):
         a, alpha, d = table.a[i], table.alpha[i], table.d[i]
         pos = [a, -d * np.sin(alpha), d * np.cos(alpha)]  # column 4 of the matrix before Eq. (1)
         body = body.add_body(
-            name=LINK_NAMES[i], pos=[float(x) for x in pos], quat=_rotx_quat(alpha)
+            name=robot.link_names[i], pos=[float(x) for x in pos], quat=_rotx_quat(alpha)
         )
-        lo, hi = _RANGES[i]
+        lo, hi = robot.joint_ranges[i]
         body.add_joint(
-            name=JOINT_NAMES[i],
+            name=robot.joint_names[i],
             type=mujoco.mjtJoint.mjJNT_HINGE,
             axis=[0, 0, 1],
             range=[lo, hi],
             actgravcomp=1,
         )
-        caps = [c for c in UR5_CAPSULES if c.link == i + 1]
+        caps = [c for c in robot.capsules if c.link == i + 1]
         main_cap = max(caps, key=lambda c: np.linalg.norm(np.subtract(c.p1, c.p0)))
         body.ipos, body.fullinertia = _cylinder_inertia(
-            _MASSES[i], main_cap.p0, main_cap.p1, main_cap.radius
+            robot.masses[i], main_cap.p0, main_cap.p1, main_cap.radius
         )
-        body.mass = _MASSES[i]
+        body.mass = robot.masses[i]
         # The UR controller compensates gravity; so do we, through the actuators (so the force
         # limits still hold): steady tracking error ~1e-5 rad instead of 4e-3 rad.
         body.gravcomp = 1.0
@@ -207,34 +172,71 @@ def ur5_spec(table: DHTable = UR5_DH) -> mujoco.MjSpec:
             )
     body.add_site(name="flange", pos=[0, 0, 0], size=[0.01, 0, 0], rgba=[1, 0.6, 0, 1])
 
-    for i, name in enumerate(JOINT_NAMES):
+    for i, name in enumerate(robot.joint_names):
         act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=_KP[i], kv=_KV[i])
-        act.ctrlrange = list(_RANGES[i])
+        act.set_to_position(kp=robot.kp[i], kv=robot.kv[i])
+        act.ctrlrange = list(robot.joint_ranges[i])
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act.forcerange = [-_FORCE[i], _FORCE[i]]
+        act.forcerange = [-robot.force_limits[i], robot.force_limits[i]]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
-    spec.add_key(name="home", qpos=list(HOME_Q), ctrl=list(HOME_Q))
+    spec.add_key(name="home", qpos=list(robot.home_q), ctrl=list(robot.home_q))
+    spec.add_text(name=ROBOT_TEXT, data=robot.name)
     return spec
 
 
-def write_model(path: str | Path = MODEL_PATH) -> Path:
-    """Write the UR5 MJCF to ``path`` (``models/ur5.xml`` by default) and return the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(model_xml())
-    return path
+def ur5_spec() -> mujoco.MjSpec:
+    """:func:`robot_spec` of the UR5 (the paper's robot)."""
+    return robot_spec(UR5)
 
 
-def model_xml() -> str:
-    """The MJCF text of :func:`ur5_spec`, with a header saying where it comes from."""
-    xml = ur5_spec().to_xml()
+def robot_of_model(model: mujoco.MjModel) -> Robot:
+    """The robot a compiled model was built on (the name in its :data:`ROBOT_TEXT` element).
+
+    Raises:
+        ValueError: the model has no such element (it was not built with :func:`robot_spec`),
+            or it names no registered robot.
+    """
+    i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TEXT, ROBOT_TEXT)
+    if i < 0:
+        raise ValueError(
+            f"the model names no robot (no <text name={ROBOT_TEXT!r}>); build it with "
+            "apf_mj.robot.robot_spec"
+        )
+    adr, size = int(model.text_adr[i]), int(model.text_size[i])
+    name = bytes(model.text_data[adr : adr + size]).split(b"\0")[0].decode()
+    if name not in ROBOTS:
+        raise ValueError(f"model names robot {name!r}, not one of {list(ROBOTS)}")
+    return ROBOTS[name]
+
+
+def model_xml(robot: Robot | str = UR5) -> str:
+    """The MJCF text of :func:`robot_spec`, with a header saying where it comes from."""
+    if isinstance(robot, str):
+        robot = get_robot(robot)
+    xml = robot_spec(robot).to_xml()
     header = (
-        "<!-- Generated by `python -m apf_mj.robot` from the paper's Table 1. Do not edit. -->\n"
+        f"<!-- Generated by `apf-mj model` from the {robot.name.upper()}'s DH table "
+        "(apf_mj/robots). Do not edit. -->\n"
     )
     return header + xml
 
 
+def write_model(robot: Robot | str = UR5, path: str | Path | None = None) -> Path:
+    """Write ``robot``'s MJCF to ``path`` (default its ``models/<name>.xml``); return the path."""
+    if isinstance(robot, str):
+        robot = get_robot(robot)
+    path = Path(robot.model_path if path is None else path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(model_xml(robot))
+    return path
+
+
+def write_models() -> list[Path]:
+    """Write ``models/<name>.xml`` for every registered robot; return the paths."""
+    return [write_model(robot) for robot in ROBOTS.values()]
+
+
 if __name__ == "__main__":
-    print(write_model())
+    for p in write_models():
+        print(p)

@@ -11,10 +11,11 @@ whatever loads also runs (``apf-mj check`` rejects what ``apf-mj run`` could not
 
 * ``name``: a plain file name (it names output files): letters, digits, ``_ . -``, at most
   100 characters, starting with a letter or digit, no ``..``;
-* joint angles (``start.q``, ``start.q_list``, ``goal.q``) within the joint ranges
-  (:data:`apf_mj.robot.JOINT_RANGES`); at most :data:`MAX_STARTS` starts;
-* positions and obstacle centres within +-100 m per coordinate; radii, lengths and the gantry wall
-  in [1e-4, 100] m; ``segments`` in [3, 256]; euler angles within +-4 pi; at most
+* ``robot``: a name in :data:`apf_mj.robots.ROBOTS` ("ur3", "ur5", "ur10"; default "ur5");
+* joint angles (``start.q``, ``start.q_list``, ``goal.q``): one per joint of that robot, each
+  within its range (:attr:`apf_mj.robots.Robot.joint_ranges`); at most :data:`MAX_STARTS` starts;
+* positions and obstacle centres within +-100 m per coordinate; radii, lengths, box sizes and the
+  gantry wall in [1e-4, 100] m; ``segments`` in [3, 256]; euler angles within +-4 pi; at most
   :data:`MAX_OBSTACLES` obstacles; a start pose must have an IK solution (and ``ik`` index one);
 * angle expressions at most :data:`MAX_EXPRESSION_LENGTH` characters, nested at most
   :data:`MAX_EXPRESSION_DEPTH` deep, with a finite real value;
@@ -37,9 +38,9 @@ from typing import Any
 import numpy as np
 
 from .errors import ScenarioError
-from .obstacles import Gantry, Obstacle, Sphere
-from .obstacles.base import MAX_COORDINATE, MAX_SIZE, MIN_SIZE
-from .robot import JOINT_NAMES, JOINT_RANGES
+from .obstacles import KINDS, Obstacle, Param
+from .obstacles.base import MAX_COORDINATE
+from .robots import ROBOTS, UR5, Robot, get_robot
 from .rotations import euler_zyx_to_matrix, matrix_to_euler_zyx, matrix_to_quat
 from .settings import PlannerSettings, SimulationSettings, episode_budget_fault
 
@@ -68,7 +69,6 @@ __all__ = [
 ]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
-ROBOTS = ("ur5",)
 IK_CHOICES = ("all",)
 #: A scenario name is used as a file name (``videos/NAME.mp4``): a plain one, no folders.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
@@ -135,12 +135,17 @@ class Scenario:
     goal_q: tuple[float, ...] | None = None  # when the goal was given as joint angles
     path: str | None = None
 
+    @property
+    def robot_description(self) -> Robot:
+        """The :class:`~apf_mj.robots.Robot` that :attr:`robot` names."""
+        return get_robot(self.robot)
+
     def with_start_q(self, q) -> Scenario:
         """A copy whose start is the joint configuration q [rad]."""
         return replace(self, start=Start(q=tuple(float(x) for x in q)))
 
     def start_configurations(self) -> np.ndarray:
-        """Every start joint configuration of this scenario, shape (k, 6) [rad].
+        """Every start joint configuration of this scenario, shape (k, njoints) [rad].
 
         One row for a ``q`` start; one per IK solution for a pose start with ``ik = "all"``.
         """
@@ -150,7 +155,7 @@ class Scenario:
             return np.array(self.start.q_list)
         from .ik import ik_solutions
 
-        sols = ik_solutions(self.start.pose.matrix())
+        sols = ik_solutions(self.start.pose.matrix(), self.robot_description)
         if isinstance(self.start.ik, int):
             if not 0 <= self.start.ik < len(sols):
                 raise ScenarioError(
@@ -235,10 +240,14 @@ def parse_angle(text: str) -> float:
 
 # ---------------------------------------------------------------------------------------------
 class Reader:
-    """Typed look-ups into a TOML table that raise ScenarioError with the full key."""
+    """Typed look-ups into a TOML table that raise ScenarioError with the full key.
 
-    def __init__(self, path: str | Path | None):
+    ``robot`` is the robot whose joints :meth:`joints` checks (set it once the file names one).
+    """
+
+    def __init__(self, path: str | Path | None, robot: Robot = UR5):
         self.path = None if path is None else str(path)
+        self.robot = robot
 
     def fail(self, key: str, expected: str, got: Any = None):
         raise ScenarioError(self.path, key, expected, got)
@@ -307,22 +316,23 @@ class Reader:
             for i, v in enumerate(value)
         )
 
-    def joints(self, value: Any, key: str) -> tuple[float, ...]:
-        """Six joint angles [rad], each within its joint's range (robot.JOINT_RANGES)."""
-        q = self.vector(value, key, 6, angle=True)
-        for i, (v, (lo, hi)) in enumerate(zip(q, JOINT_RANGES)):
+    def joints(self, value: Any, key: str, robot: Robot | None = None) -> tuple[float, ...]:
+        """One angle [rad] per joint of ``robot`` (default :attr:`robot`), each within its
+        joint's range (:attr:`Robot.joint_ranges`)."""
+        robot = robot or self.robot
+        q = self.vector(value, key, robot.njoints, angle=True)
+        for i, (v, (lo, hi)) in enumerate(zip(q, robot.joint_ranges)):
             if not lo <= v <= hi:
                 self.fail(
                     f"{key}[{i}]",
-                    f"an angle within the {JOINT_NAMES[i]} joint range [{lo:.4f}, {hi:.4f}] rad "
-                    f"({lo / math.pi:g} pi to {hi / math.pi:g} pi)",
+                    f"an angle within the {robot.name} {robot.joint_names[i]} joint range "
+                    f"[{lo:.4f}, {hi:.4f}] rad ({lo / math.pi:g} pi to {hi / math.pi:g} pi)",
                     v,
                 )
         return q
 
 
 _POSITION = (-MAX_COORDINATE, MAX_COORDINATE)
-_SIZE = (MIN_SIZE, MAX_SIZE)
 
 
 def _read_pose(
@@ -362,51 +372,58 @@ def _read_pose(
     return Pose(position, tuple(float(x) for x in quat)), None
 
 
+def _read_param(r: Reader, p: Param, value: Any, key: str) -> Any:
+    """One obstacle parameter's value, read and bounded as its kind of value says (the bounds of
+    :mod:`apf_mj.obstacles.base`: MAX_COORDINATE, [MIN_SIZE, MAX_SIZE], MAX_ANGLE)."""
+    lim = p.limits
+    if p.kind == "int":
+        lo, hi = lim
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            r.fail(key, f"a whole number in [{lo:g}, {hi:g}]", value)
+        return value
+    angle = p.kind == "angles"
+    unit = f" {p.unit}" if p.unit else ""
+    positive = p.kind == "size"
+    if p.size == 1:
+        return r.number(value, key, angle=angle, positive=positive, bounds=lim, unit=unit)
+    if not isinstance(value, list) or len(value) != p.size:
+        r.fail(key, f"a list of {p.size} numbers" + (f" [{p.unit}]" if p.unit else ""), value)
+    return tuple(
+        r.number(v, f"{key}[{i}]", angle=angle, positive=positive, bounds=lim, unit=unit)
+        for i, v in enumerate(value)
+    )
+
+
 def _read_obstacle(r: Reader, d: Any, key: str) -> Obstacle:
+    """One ``[[obstacles]]`` table: its ``type`` names a registered kind
+    (:data:`apf_mj.obstacles.KINDS`), whose ``PARAMS`` say every other key."""
     if not isinstance(d, dict):
         r.fail(key, "a table (use [[obstacles]])", d)
     kind = d.get("type")
-    specs = {
-        "sphere": (Sphere, {"center": 3, "radius": None}, {}),
-        "gantry": (
-            Gantry,
-            {"center": 3, "bore_radius": None, "outer_radius": None, "length": None},
-            {"axis": 3, "segments": "int"},
-        ),
-    }
-    if not isinstance(kind, str) or kind not in specs:
-        r.fail(f"{key}.type", f"one of {sorted(specs)}", kind)
-    cls, required, optional = specs[kind]
-    allowed = {"type", "name", *required, *optional}
+    if not isinstance(kind, str) or kind not in KINDS:
+        r.fail(f"{key}.type", f"one of {sorted(KINDS)}", kind)
+    cls = KINDS[kind]
+    allowed = {"type", "name", *(p.name for p in cls.PARAMS)}
     r.check_keys(d, allowed, f"{key}.", f"a {kind} obstacle")
     kwargs: dict[str, Any] = {}
-    for k, n in {**required, **optional}.items():
-        if k not in d:
-            if k in required:
-                r.fail(f"{key}.{k}", f"a value for the {kind} (it is missing)")
+    for p in cls.PARAMS:
+        if p.name not in d:
+            if p.required:
+                r.fail(f"{key}.{p.name}", f"a value for the {kind} (it is missing)")
+            kwargs[p.name] = p.default
             continue
-        if n == "int":
-            lo, hi = Gantry.MIN_SEGMENTS, Gantry.MAX_SEGMENTS
-            if isinstance(d[k], bool) or not isinstance(d[k], int) or not lo <= d[k] <= hi:
-                r.fail(f"{key}.{k}", f"a whole number in [{lo}, {hi}]", d[k])
-            kwargs[k] = d[k]
-        elif n is None:
-            kwargs[k] = r.number(d[k], f"{key}.{k}", positive=True, bounds=_SIZE, unit=" m")
-        elif k == "center":
-            kwargs[k] = r.vector(d[k], f"{key}.{k}", n, bounds=_POSITION, unit=" m")
-        else:
-            kwargs[k] = r.vector(d[k], f"{key}.{k}", n)
-    if kind == "gantry" and kwargs["bore_radius"] >= kwargs["outer_radius"]:
-        r.fail(
-            f"{key}.bore_radius",
-            f"a bore radius below outer_radius ({kwargs['outer_radius']})",
-            kwargs["bore_radius"],
-        )
+        for other in p.excludes:
+            if other in d and [q.name for q in cls.PARAMS].index(other) < cls.PARAMS.index(p):
+                r.fail(
+                    f"{key}.{p.name}",
+                    f"either {other} or {p.name}, not both (given twice)",
+                )
+        kwargs[p.name] = _read_param(r, p, d[p.name], f"{key}.{p.name}")
     try:
         return cls(**kwargs)
     except ValueError as exc:
         # The obstacle classes name the field ("Gantry.axis must be ..."): name the key too.
-        m = re.match(r"(?:Sphere|Gantry)\.(\w+) ", str(exc))
+        m = re.match(rf"{cls.__name__}\.(\w+) ", str(exc))
         field_key = f"{key}.{m.group(1)}" if m and m.group(1) in kwargs else key
         r.fail(field_key, f"a valid {kind} ({exc})")
 
@@ -457,8 +474,9 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
     if not isinstance(description, str):
         r.fail("description", "a string", description)
     robot = data.get("robot", "ur5")
-    if robot not in ROBOTS:
-        r.fail("robot", f"one of {list(ROBOTS)}", robot)
+    if not isinstance(robot, str) or robot not in ROBOTS:
+        r.fail("robot", f"one of {list(ROBOTS)} (a robot of apf_mj.robots)", robot)
+    arm = r.robot = ROBOTS[robot]
 
     start_d = r.table(data, "start", "")
     r.check_keys(
@@ -482,7 +500,7 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
     ik = start_d.get("ik")
     if start_q is not None and ik is not None:
         # q + ik: the starts are the IK solutions of q's flange pose.
-        start_pose, start_q = Pose.from_matrix(fk_flange(start_q)), None
+        start_pose, start_q = Pose.from_matrix(fk_flange(start_q, arm.dh)), None
     if start_pose is not None:
         if ik is None:
             r.fail(
@@ -492,7 +510,7 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
             r.fail("start.ik", '"all" or a solution index >= 0', ik)
         from .ik import ik_all
 
-        n_sols = len(ik_all(start_pose.matrix()))
+        n_sols = len(ik_all(start_pose.matrix(), arm))
         if n_sols == 0:
             r.fail(
                 "start.position",
@@ -507,7 +525,7 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
     r.check_keys(goal_d, {"q", "position", "euler_zyx", "quat"}, "goal.", "[goal]")
     goal, goal_q = _read_pose(r, goal_d, "goal.", allow_q=True)
     if goal is None:
-        goal = Pose.from_matrix(fk_flange(goal_q))
+        goal = Pose.from_matrix(fk_flange(goal_q, arm.dh))
 
     obstacles_d = data.get("obstacles", [])
     if not isinstance(obstacles_d, list):

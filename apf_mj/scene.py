@@ -1,4 +1,4 @@
-"""A scenario's MuJoCo scene: the UR5, its obstacles, a floor, lights, cameras, contact sensors.
+"""A scenario's MuJoCo scene: its robot, obstacles, a floor, lights, cameras, contact sensors.
 
 Composed with ``mujoco.MjSpec`` in a few milliseconds (REFERENCE.md). Collision filtering: the
 robot's capsules have contype 1 / conaffinity 2 and every obstacle and the floor contype 2 /
@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from .obstacles import Gantry, Obstacle
-from .robot import ur5_spec
+from .robot import robot_spec
 from .scenario import Scenario
 
 __all__ = ["Scene", "build_scene", "CAMERAS", "OFFSCREEN_SIZE", "look_at_xyaxes"]
@@ -80,8 +80,8 @@ def _add_contact_sensor(spec: mujoco.MjSpec, name: str, body: str) -> None:
 
 
 def build_scene(scenario: Scenario) -> Scene:
-    """Compose and compile the scene of ``scenario``."""
-    spec = ur5_spec()
+    """Compose and compile the scene of ``scenario`` (its robot: ``scenario.robot``)."""
+    spec = robot_spec(scenario.robot_description)
     spec.modelname = f"apf_mj_{scenario.name}"
     spec.option.timestep = scenario.simulation.timestep
     spec.visual.global_.offwidth, spec.visual.global_.offheight = OFFSCREEN_SIZE

@@ -132,7 +132,7 @@ class PlannerSettings:
     mink_orientation_cost: float = 0.5
     mink_min_distance: float = 0.01  # [m] minimum_distance_from_collisions
     mink_detection_distance: float = 0.1  # [m] collision_detection_distance
-    avoid_floor: bool = True  # repel links 2-6 from the floor plane z = 0 too ...
+    avoid_floor: bool = True  # repel links 2..n from the floor plane z = 0 too ...
     floor_influence_distance: float = 0.03  # [m] ... within this clearance
 
     def __post_init__(self):

@@ -20,6 +20,7 @@ import itertools
 import logging
 import math
 import os
+import re
 import signal
 import sys
 import time
@@ -31,7 +32,6 @@ import numpy as np
 
 from . import results
 from .errors import ApfMjError
-from .obstacles import Gantry, Sphere
 from .scenario import (
     Pose,
     Reader,
@@ -88,14 +88,19 @@ class Range:
 
 @dataclass(frozen=True)
 class ObstacleRanges:
+    """What a sweep draws for the base's obstacle ``index``: ranges of its kind's rangeable
+    parameters (``Param.rangeable``), as (name, range) pairs in the kind's PARAMS order, and, for
+    a kind with ``SWEEP_BETWEEN``, that position at a fraction ``between`` of the way from the
+    start flange to the goal plus a uniform offset in a cube of half-width ``offset`` [m]."""
+
     index: int
-    center: Range | None = None
-    radius: Range | None = None  # sphere radius
-    bore_radius: Range | None = None
-    outer_radius: Range | None = None
-    length: Range | None = None
-    between: Range | None = None  # sphere centre at this fraction from the start to the goal
-    offset: float = 0.0  # [m] ... plus a uniform offset in a cube of this half-width
+    ranges: tuple[tuple[str, Range], ...] = ()
+    between: Range | None = None
+    offset: float = 0.0
+
+    def range(self, name: str) -> Range | None:
+        """The range of parameter ``name``, or None."""
+        return dict(self.ranges).get(name)
 
 
 @dataclass(frozen=True)
@@ -154,7 +159,15 @@ def _fmt(x) -> str:
     return str(x).lower() if isinstance(x, bool) else str(x)
 
 
-_RANGE_KEYS = {"center", "radius", "bore_radius", "outer_radius", "length", "between"}
+def _range_keys(kind) -> set[str]:
+    """The keys of an obstacle range table for obstacles of class ``kind``: ``index``,
+    ``<param>_low``/``<param>_high`` of its rangeable parameters, and ``between_low``,
+    ``between_high``, ``offset`` if it has a between placement (``SWEEP_BETWEEN``)."""
+    names = [p.name for p in kind.PARAMS if p.rangeable]
+    if kind.SWEEP_BETWEEN is not None:
+        names.append("between")
+    keys = {"index"} | {f"{k}_{e}" for k in names for e in ("low", "high")}
+    return keys | ({"offset"} if kind.SWEEP_BETWEEN is not None else set())
 
 
 def _range(r: Reader, d: dict, key: str, prefix: str, n: int, *, angle=False) -> Range | None:
@@ -235,10 +248,11 @@ def load_sweep(path: str | Path) -> Sweep:
         "start.",
         "[start]",
     )
-    start_q = _range(r, start, "q", "start.", 6, angle=True)
+    arm = base.robot_description
+    start_q = _range(r, start, "q", "start.", arm.njoints, angle=True)
     if start_q is not None:  # every draw within the joint ranges: both ends are
         for end in ("low", "high"):
-            r.joints(start[f"q_{end}"], f"start.q_{end}")
+            r.joints(start[f"q_{end}"], f"start.q_{end}", arm)
     start_pos = _range(r, start, "position", "start.", 3)
     start_eul = _range(r, start, "euler_zyx", "start.", 3, angle=True)
     ik = start.get("ik")
@@ -271,8 +285,6 @@ def load_sweep(path: str | Path) -> Sweep:
         key = f"obstacles[{j}]"
         if not isinstance(od, dict):
             r.fail(key, "a table", od)
-        allowed = {"index", "offset"} | {f"{k}_{e}" for k in _RANGE_KEYS for e in ("low", "high")}
-        r.check_keys(od, allowed, f"{key}.", "an obstacle range table")
         idx = od.get("index")
         if isinstance(idx, bool) or not isinstance(idx, int) or not 0 <= idx < len(base.obstacles):
             r.fail(
@@ -280,37 +292,38 @@ def load_sweep(path: str | Path) -> Sweep:
                 f"the index of one of the base's {len(base.obstacles)} obstacles",
                 idx,
             )
-        kind = base.obstacles[idx]
-        dims = {
-            "center": 3,
-            "radius": 1,
-            "bore_radius": 1,
-            "outer_radius": 1,
-            "length": 1,
-            "between": 1,
-        }
-        kw = {k: _range(r, od, k, f"{key}.", n) for k, n in dims.items()}
-        valid = (
-            {"center", "radius", "between"}
-            if isinstance(kind, Sphere)
-            else {"center", "bore_radius", "outer_radius", "length"}
+        obstacle = base.obstacles[idx]
+        kind = type(obstacle)  # its PARAMS say which ranges it takes
+        r.check_keys(
+            od, _range_keys(kind), f"{key}.", f"the range table of a {kind.KIND} (obstacle {idx})"
         )
-        for k, v in kw.items():
-            if v is not None and k not in valid:
+        ranges = {}
+        for prm in kind.PARAMS:
+            if prm.rangeable:
+                rr = _range(r, od, prm.name, f"{key}.", prm.size, angle=prm.kind == "angles")
+                if rr is not None:
+                    ranges[prm.name] = rr
+        between = offset = None
+        if kind.SWEEP_BETWEEN is not None:
+            between = _range(r, od, "between", f"{key}.", 1)
+            offset = r.number(od.get("offset", 0.0), f"{key}.offset")
+            if not 0 <= offset <= MAX_OFFSET:
+                r.fail(f"{key}.offset", f"a half-width in [0, {MAX_OFFSET:g}] m", offset)
+            if between is not None and kind.SWEEP_BETWEEN in ranges:
                 r.fail(
-                    f"{key}.{k}_low", f"one of {sorted(valid)} for a {type(kind).__name__.lower()}"
+                    f"{key}.between_low",
+                    f"either {kind.SWEEP_BETWEEN} ranges or between ranges, not both",
                 )
-        offset = r.number(od.get("offset", 0.0), f"{key}.offset")
-        if not 0 <= offset <= MAX_OFFSET:
-            r.fail(f"{key}.offset", f"a half-width in [0, {MAX_OFFSET:g}] m", offset)
-        if kw["between"] is not None and kw["center"] is not None:
-            r.fail(f"{key}.between_low", "either center ranges or between ranges, not both")
-        if kw["between"] is not None:
-            for end, v in (("low", kw["between"].low[0]), ("high", kw["between"].high[0])):
-                if not BETWEEN[0] <= v <= BETWEEN[1]:
-                    r.fail(f"{key}.between_{end}", f"a fraction in {list(BETWEEN)}", v)
-        _check_obstacle_ranges(r, key, kind, kw)
-        obstacles.append(ObstacleRanges(index=idx, offset=offset, **kw))
+            if between is not None:
+                for end, v in (("low", between.low[0]), ("high", between.high[0])):
+                    if not BETWEEN[0] <= v <= BETWEEN[1]:
+                        r.fail(f"{key}.between_{end}", f"a fraction in {list(BETWEEN)}", v)
+        _check_obstacle_ranges(r, key, obstacle, ranges)
+        obstacles.append(
+            ObstacleRanges(
+                index=idx, ranges=tuple(ranges.items()), between=between, offset=offset or 0.0
+            )
+        )
 
     variants_d = r.table(data, "variants", "", required=False) or {}
     names = {f.name for f in PlannerSettings.__dataclass_fields__.values()}
@@ -369,47 +382,73 @@ def load_sweep(path: str | Path) -> Sweep:
     )
 
 
-def _check_obstacle_ranges(r: Reader, key: str, obstacle, kw: dict) -> None:
-    """Every draw from the ranges must be a valid obstacle: build the extreme ones (each size
-    at its low and high end, the bore at its widest against the outer radius at its smallest),
-    so a bad range is refused here, not replaced by the base's value at run time."""
-    sizes = [k for k in ("radius", "bore_radius", "outer_radius", "length") if kw[k] is not None]
-    for k in sizes:
-        for end, value in (("low", kw[k].low[0]), ("high", kw[k].high[0])):
-            if value <= 0:
-                r.fail(f"{key}.{k}_{end}", "a size > 0 [m]", value)
-            try:
-                replace(obstacle, **{k: value})
-            except ValueError as exc:
-                if k not in ("bore_radius", "outer_radius"):
-                    r.fail(f"{key}.{k}_{end}", f"a valid {k} ({exc})", value)
-    if isinstance(obstacle, Gantry) and ({"bore_radius", "outer_radius"} & set(sizes)):
-        widest = kw["bore_radius"].high[0] if kw["bore_radius"] else obstacle.bore_radius
-        thinnest = kw["outer_radius"].low[0] if kw["outer_radius"] else obstacle.outer_radius
-        if widest >= thinnest:
-            r.fail(
-                f"{key}.bore_radius_high" if kw["bore_radius"] else f"{key}.outer_radius_low",
-                f"bore radii below every outer radius (largest bore {widest} >= smallest outer "
-                f"{thinnest})",
-            )
-    if kw["center"] is not None:
+def _drawn(param, value):
+    """A drawn (or range-end) value as the parameter takes it: a float, or a tuple of floats."""
+    v = np.atleast_1d(np.asarray(value, dtype=float))
+    return float(v[0]) if param.size == 1 else tuple(float(x) for x in v)
+
+
+def _with_params(obstacle, values: dict):
+    """``obstacle`` with the parameters ``values`` replaced (a parameter's ``excludes`` reset to
+    their defaults: a drawn ``euler_zyx`` drops a base ``quat``)."""
+    kind = type(obstacle)
+    kw = dict(values)
+    for name in values:
+        for other in kind.param(name).excludes:
+            kw.setdefault(other, kind.param(other).default)
+    return replace(obstacle, **kw)
+
+
+def _check_obstacle_ranges(r: Reader, key: str, obstacle, ranges: dict) -> None:
+    """Every draw from the ranges must be a valid obstacle: build the extreme ones, every
+    combination of the ranges' ends (the other parameters at the base's values), so a bad range
+    is refused here, not replaced by the base's value at run time. The kinds' constraints are
+    bounds per component and monotone relations between parameters (a bore below the outer
+    radius), so the draws are valid when these extremes are."""
+    kind = type(obstacle)
+    names = list(ranges)
+    for name in names:  # a size <= 0: say so plainly
+        p = kind.param(name)
+        for end in ("low", "high"):
+            value = getattr(ranges[name], end)
+            if p.kind == "size" and min(value) <= 0:
+                r.fail(f"{key}.{name}_{end}", "a size > 0 [m]", _drawn(p, value))
+    for ends in itertools.product(("low", "high"), repeat=len(names)):
+        values = {n: _drawn(kind.param(n), getattr(ranges[n], e)) for n, e in zip(names, ends)}
         try:
-            replace(obstacle, center=kw["center"].low)
-            replace(obstacle, center=kw["center"].high)
+            _with_params(obstacle, values)
         except ValueError as exc:
-            r.fail(f"{key}.center_low", f"valid centres ({exc})")
+            m = re.match(rf"{kind.__name__}\.(\w+) ", str(exc))
+            name = m.group(1) if m and m.group(1) in ranges else names[0]
+            end = ends[names.index(name)]
+            if len(names) == 1:
+                r.fail(f"{key}.{name}_{end}", f"a valid {name} ({exc})", values[name])
+            combo = ", ".join(f"{n}_{e}" for n, e in zip(names, ends))
+            r.fail(
+                f"{key}.{name}_{end}",
+                f"ranges whose every combination is a valid {kind.KIND} (at {combo}: {exc})",
+                values[name],
+            )
 
 
 # ---------------------------------------------------------------------------------------------
 # Problems
 class _Checker:
-    """Collision checks of configurations against obstacles and the floor (analytic)."""
+    """Collision checks of configurations against obstacles and the floor (analytic), and the
+    inverse kinematics, of the base scenario's robot."""
 
     def __init__(self, sweep: Sweep):
+        from .ik import ik_all
         from .kinematics import Kinematics
-        from .robot import ur5_spec
+        from .robot import robot_spec
 
-        self.kin = Kinematics(ur5_spec().compile())
+        self.robot = sweep.base.robot_description
+        self.kin = Kinematics(robot_spec(self.robot).compile(), self.robot)
+        self._ik_all = ik_all
+
+    def ik(self, pose) -> np.ndarray:
+        """Every IK solution of a flange pose (k, njoints)."""
+        return self._ik_all(pose, self.robot)
 
     def free(self, q, obstacles) -> bool:
         from .clearance import min_clearance
@@ -417,7 +456,8 @@ class _Checker:
         self.kin.update(q)
         segs = self.kin.capsule_segments()
         radius = self.kin.capsule_radius
-        floor = np.min(segs[1:, :, 2].min(axis=1) - radius[1:])  # links beyond the shoulder
+        beyond = self.kin.capsule_link > 1  # links beyond the shoulder
+        floor = np.min(segs[beyond, :, 2].min(axis=1) - radius[beyond])
         if floor <= 0.0:
             return False
         return not obstacles or min_clearance(self.kin, obstacles)[0] > 0.0
@@ -438,8 +478,6 @@ def _pose(position, euler) -> Pose:
 
 def problem(sweep: Sweep, i: int, checker: _Checker | None = None) -> tuple[Scenario, dict]:
     """Problem ``i`` of the sweep: its scenario and its drawn parameters (for the CSV)."""
-    from .ik import ik_all
-
     checker = checker or _Checker(sweep)
     rng = np.random.default_rng([sweep.seed, i])
     base = sweep.base
@@ -459,7 +497,7 @@ def problem(sweep: Sweep, i: int, checker: _Checker | None = None) -> tuple[Scen
         for o in sweep.obstacles:
             obstacles[o.index] = _draw_obstacle(o, obstacles[o.index], sc, checker, rng)
         sc = replace(sc, obstacles=tuple(obstacles))
-        ok, why = _valid(sc, checker, ik_all)
+        ok, why = _valid(sc, checker, checker.ik)
         if ok or not sweep.reject_collisions or tries >= _MAX_TRIES:
             break
     params = _params(sc)
@@ -469,24 +507,25 @@ def problem(sweep: Sweep, i: int, checker: _Checker | None = None) -> tuple[Scen
 
 
 def _draw_obstacle(o: ObstacleRanges, current, sc: Scenario, checker, rng):
+    """Draw the ranged parameters of ``current`` in its kind's PARAMS order (the between
+    placement in its parameter's place), so problems depend on (seed, i) alone."""
+    kind = type(current)
+    ranges = dict(o.ranges)
     kw: dict[str, Any] = {}
-    if o.center is not None:
-        kw["center"] = tuple(o.center.draw(rng))
-    if o.between is not None:
-        start = (
-            checker.flange(sc.start_configurations()[0])
-            if sc.start.q
-            else np.asarray(sc.start.pose.position)
-        )
-        goal = np.asarray(sc.goal.position)
-        t = float(o.between.draw(rng)[0])
-        c = start + t * (goal - start) + rng.uniform(-o.offset, o.offset, 3)
-        kw["center"] = tuple(float(x) for x in c)
-    for k in ("radius", "bore_radius", "outer_radius", "length"):
-        rr = getattr(o, k)
-        if rr is not None:
-            kw[k] = float(rr.draw(rng)[0])
-    return replace(current, **kw)  # load_sweep checked that every draw is a valid obstacle
+    for p in kind.PARAMS:
+        if p.name == kind.SWEEP_BETWEEN and o.between is not None:
+            start = (
+                checker.flange(sc.start_configurations()[0])
+                if sc.start.q
+                else np.asarray(sc.start.pose.position)
+            )
+            goal = np.asarray(sc.goal.position)
+            t = float(o.between.draw(rng)[0])
+            c = start + t * (goal - start) + rng.uniform(-o.offset, o.offset, 3)
+            kw[p.name] = _drawn(p, c)
+        elif p.name in ranges:
+            kw[p.name] = _drawn(p, ranges[p.name].draw(rng))
+    return _with_params(current, kw)  # load_sweep checked that every draw is a valid obstacle
 
 
 def _valid(sc: Scenario, checker: _Checker, ik_all) -> tuple[bool, str]:
@@ -521,25 +560,13 @@ def _params(sc: Scenario) -> dict:
 
 
 def _obstacle_fields(o) -> dict:
-    if isinstance(o, Sphere):
-        return {
-            "type": "sphere",
-            "center_x": o.center[0],
-            "center_y": o.center[1],
-            "center_z": o.center[2],
-            "radius": o.radius,
-        }
-    if isinstance(o, Gantry):
-        return {
-            "type": "gantry",
-            "center_x": o.center[0],
-            "center_y": o.center[1],
-            "center_z": o.center[2],
-            "bore_radius": o.bore_radius,
-            "outer_radius": o.outer_radius,
-            "length": o.length,
-        }
-    return {"type": type(o).__name__}
+    """The CSV cells of an obstacle: its ``type``, then each rangeable parameter of its kind
+    (``center_x``, ``center_y``, ``center_z`` for a vector, ``radius`` for a number)."""
+    out: dict[str, Any] = {"type": o.KIND or type(o).__name__}
+    for p in o.PARAMS:
+        if p.rangeable:
+            out.update(zip(p.columns, p.flatten(getattr(o, p.name))))
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -600,9 +627,7 @@ def run_task(key: str, i: int, v: int) -> list[dict]:
         sc = replace(sc, planner=replace(sc.planner, **sweep.variants[v]))
         starts = sc.start_configurations() if sc.start.q is not None else None
         if starts is None:
-            from .ik import ik_all
-
-            starts = ik_all(sc.start.pose.matrix())
+            starts = checker.ik(sc.start.pose.matrix())
         scene = _scene_for(sc)
     except Exception as exc:  # noqa: BLE001 - a failed problem is a row, never a crash
         return error_rows(sweep, i, v, f"{type(exc).__name__}: {exc}")
@@ -647,8 +672,9 @@ def _flatten(d: dict) -> dict:
 def columns(sweep: Sweep) -> list[str]:
     """The CSV header: keys, parameters, metrics (fixed by the sweep, whatever the rows)."""
     sc, params = problem(sweep, 0)
+    n = sc.robot_description.njoints
     cols = ["episode", "variant", "variant_label", "start_index", "task_rows"]
-    cols += list(params) + [f"start_q{j}" for j in range(1, 7)]
+    cols += list(params) + [f"start_q{j}" for j in range(1, n + 1)]
     cols += [
         "outcome",
         "reason",
@@ -672,7 +698,7 @@ def columns(sweep: Sweep) -> list[str]:
         "planner_step_us_max",
         "wall_time",
     ]
-    cols += [f"final_q{j}" for j in range(1, 7)]
+    cols += [f"final_q{j}" for j in range(1, n + 1)]
     return cols
 
 
@@ -975,7 +1001,11 @@ def replay(path: str | Path, episode: int, variant: int, start_index: int = 0):
     sweep = load_sweep(path)
     sc, _ = problem(sweep, episode)
     sc = replace(sc, planner=replace(sc.planner, **sweep.variants[variant]))
-    starts = sc.start_configurations() if sc.start.q is not None else ik_all(sc.start.pose.matrix())
+    starts = (
+        sc.start_configurations()
+        if sc.start.q is not None
+        else ik_all(sc.start.pose.matrix(), sc.robot_description)
+    )
     scene = build_scene(sc)
     result, traj = run_episode(
         sc, starts[start_index], start_index=start_index, mode=sweep.mode, scene=scene, record=True

@@ -1,33 +1,48 @@
-"""Repulsive fields, one module per obstacle kind; :func:`make_field` picks the variant."""
+"""Repulsive fields; :func:`make_field` picks an obstacle's field from :data:`FIELDS`.
 
-from ..obstacles import Floor, Gantry, Obstacle, Sphere
-from .base import MIN_CLEARANCE, RepulsiveField
-from .floor import FloorField
-from .gantry import LiteralGantryField, RadialGantryField, gantry_region
-from .sphere import SphereField
+Every obstacle kind gets the generic :class:`GradientField` (Eq. 12 along its distance gradient:
+the paper's sphere field, the floor's, the radial gantry field) unless :data:`FIELDS` names a
+special field for its (kind, variant): only the literal gantry field of Eqs. (20), (21), (24).
+``SphereField``, ``FloorField`` and ``RadialGantryField`` are the generic field's old names.
+"""
+
+from ..obstacles import Obstacle
+from .base import MIN_CLEARANCE, GradientField, RepulsiveField
+from .gantry import LiteralGantryField, RadialGantryField, gantry_region, literal_force
+
+#: Eq. (12) for a sphere, and for the floor: the generic field under their old names.
+SphereField = GradientField
+FloorField = GradientField
+
+#: The variants of ``planner.gantry_field``.
+VARIANTS = ("radial", "literal")
+
+#: Special fields: (obstacle KIND, variant) -> field class; anything else is a GradientField.
+FIELDS: dict[tuple[str, str], type[RepulsiveField]] = {
+    ("gantry", "literal"): LiteralGantryField,
+}
 
 __all__ = [
+    "FIELDS",
     "MIN_CLEARANCE",
+    "VARIANTS",
     "FloorField",
+    "GradientField",
     "LiteralGantryField",
     "RadialGantryField",
     "RepulsiveField",
     "SphereField",
     "gantry_region",
+    "literal_force",
     "make_field",
 ]
 
 
 def make_field(obstacle: Obstacle, gantry_field: str = "radial") -> RepulsiveField:
-    """The repulsive field of ``obstacle``; ``gantry_field`` is "radial" or "literal"."""
-    if isinstance(obstacle, Sphere):
-        return SphereField(obstacle)
-    if isinstance(obstacle, Floor):
-        return FloorField(obstacle)
-    if isinstance(obstacle, Gantry):
-        if gantry_field == "radial":
-            return RadialGantryField(obstacle)
-        if gantry_field == "literal":
-            return LiteralGantryField(obstacle)
+    """The repulsive field of ``obstacle``; ``gantry_field`` is the variant, "radial" or
+    "literal" (it changes the gantry's field only)."""
+    if not isinstance(obstacle, Obstacle):
+        raise TypeError(f"no repulsive field for {type(obstacle).__name__}")
+    if gantry_field not in VARIANTS:
         raise ValueError(f"gantry_field: expected 'radial' or 'literal', got {gantry_field!r}")
-    raise TypeError(f"no repulsive field for {type(obstacle).__name__}")
+    return FIELDS.get((obstacle.KIND, gantry_field), GradientField)(obstacle)

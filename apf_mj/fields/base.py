@@ -3,17 +3,21 @@
 A field belongs to one obstacle. Given critical points (on link capsule axes, world frame) and
 their clearances (surface-to-surface distance: the obstacle's distance minus the capsule radius),
 it returns the repulsive force at each point in the world frame.
+
+:class:`GradientField` is the field of every obstacle kind unless :data:`apf_mj.fields.FIELDS`
+names a special one: Eq. (12) along the obstacle's distance gradient.
 """
 
 from __future__ import annotations
 
 import abc
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..obstacles import Obstacle
 
-__all__ = ["RepulsiveField", "MIN_CLEARANCE"]
+__all__ = ["GradientField", "MIN_CLEARANCE", "RepulsiveField"]
 
 # Clearances below this [m] are clipped before 1/clearance is taken: a link touching the obstacle
 # gets a large but finite push (and the episode reports the contact).
@@ -44,3 +48,25 @@ class RepulsiveField(abc.ABC):
         Returns:
             Forces, shape (k, 3), pointing away from the obstacle.
         """
+
+
+@dataclass(frozen=True)
+class GradientField(RepulsiveField):
+    """Eq. (12), repelling: k_rep / |dX| along the outward unit gradient of the obstacle's exact
+    signed distance (:meth:`~apf_mj.obstacles.Obstacle.normals`), |dX| the clearance between the
+    link's surface (capsule radius) and the obstacle, clipped below at :data:`MIN_CLEARANCE`.
+
+    Eq. (12) as printed, k_rep / |dX| * (P_ob - P_cr) / |P_ob - P_cr|, points from the robot toward
+    the obstacle, i.e. it attracts; we use the opposite direction, from the obstacle's nearest
+    point P_ob toward the critical point P_cr. Outside an obstacle (P_cr - P_ob) / |P_cr - P_ob| is
+    exactly the distance gradient, so this one field is the paper's sphere field (the gradient is
+    the ray from the centre), the floor's (straight up) and the radial gantry field (the paper's
+    magnitude, with |dX| of Eqs. 19, 22, 23, pointing away from the nearest point of the hollow
+    cylinder), and it needs nothing new for a new kind (a box) but its ``normals``.
+    """
+
+    obstacle: Obstacle
+
+    def force(self, points, clearance, radius, k_rep):
+        u = self.obstacle.normals(points)
+        return (k_rep / np.maximum(clearance, MIN_CLEARANCE))[:, None] * u

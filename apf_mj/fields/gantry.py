@@ -23,19 +23,28 @@ the radial one.
 ``RadialGantryField`` keeps the paper's magnitude k/|dX| (the |dX| of Eqs. 19, 22, 23, i.e. the
 exact clearance) and points from the nearest point of the true hollow cylinder toward the critical
 point: symmetric about the axis, continuous across the regions, and it also covers the outer wall
-and the back face. It is the default (README, "Field variants").
+and the back face. It is the default (README, "Field variants"); it is the generic
+:class:`~apf_mj.fields.base.GradientField` (the gantry's distance gradient), under its old name.
+
+:func:`literal_force` is the literal field compiled (numba), on :meth:`Gantry.pack`'s parameters,
+for the compiled planner.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..obstacles import Gantry
-from .base import MIN_CLEARANCE, RepulsiveField
+from ..obstacles.base import kernel
+from ..obstacles.gantry import distance as gantry_distance
+from ..obstacles.gantry import local_coordinates, to_world
+from ..obstacles.gantry import normal as gantry_normal
+from .base import MIN_CLEARANCE, GradientField, RepulsiveField
 
-__all__ = ["LiteralGantryField", "RadialGantryField", "gantry_region"]
+__all__ = ["LiteralGantryField", "RadialGantryField", "gantry_region", "literal_force"]
 
 
 def gantry_region(gantry: Gantry, points: np.ndarray) -> np.ndarray:
@@ -51,15 +60,8 @@ def gantry_region(gantry: Gantry, points: np.ndarray) -> np.ndarray:
     return region
 
 
-@dataclass(frozen=True)
-class RadialGantryField(RepulsiveField):
-    """k_rep / |dX| along the outward normal of the exact hollow cylinder."""
-
-    obstacle: Gantry
-
-    def force(self, points, clearance, radius, k_rep):
-        u = self.obstacle.normals(points)
-        return (k_rep / np.maximum(clearance, MIN_CLEARANCE))[:, None] * u
+#: k_rep / |dX| along the outward normal of the exact hollow cylinder: the generic field.
+RadialGantryField = GradientField
 
 
 @dataclass(frozen=True)
@@ -92,3 +94,46 @@ class LiteralGantryField(RepulsiveField):
                 points[other], clearance[other], radius[other], k_rep
             )
         return out
+
+
+@kernel
+def literal_force(prm, x, y, z, radius, k_rep, out):
+    """:class:`LiteralGantryField` compiled: the force [world] at the critical point (x, y, z) on
+    a capsule of ``radius`` [m], into out (3,); ``prm`` is :meth:`Gantry.pack` (its ``PACK``).
+
+    Eqs. (20), (21), (24) as printed in the paper's regions 1-3, rotated back by Eq. (25); elsewhere
+    (beyond the outer wall, inside the material) the radial field k_rep / |dX| along the distance
+    gradient, with |dX| = distance - radius.
+    """
+    bore, half_length = prm[12], prm[14]
+    lx, ly, lz = local_coordinates(prm, x, y, z)
+    r = math.sqrt(lx * lx + ly * ly)
+    outside = abs(lz) > half_length
+    region = 0
+    if not outside and r < bore:
+        region = 1
+    elif outside and r >= bore:
+        region = 2
+    elif outside and r < bore:
+        region = 3
+    if region == 0:
+        clear = gantry_distance(prm, x, y, z) - radius
+        gantry_normal(prm, x, y, z, out)
+        mag = k_rep / max(clear, MIN_CLEARANCE)
+        out[0] *= mag
+        out[1] *= mag
+        out[2] *= mag
+        return
+    r_eff = bore - radius  # the bore as the link's axis sees it
+    ex = -k_rep / max(r_eff - lx, MIN_CLEARANCE)  # Eq. (20), component by component
+    ey = -k_rep / max(r_eff - ly, MIN_CLEARANCE)
+    gap = max(abs(lz) - half_length - radius, MIN_CLEARANCE)  # Eq. (22), from the link surface
+    ez = (1.0 if lz > 0.0 else (-1.0 if lz < 0.0 else 0.0)) * k_rep / gap  # Eq. (21)
+    fx = fy = fz = 0.0
+    if region == 1:  # Eq. (20)
+        fx, fy = ex, ey
+    elif region == 2:  # Eq. (21)
+        fz = ez
+    else:  # Eq. (24)
+        fx, fy, fz = ex, ey, ez
+    to_world(prm, fx, fy, fz, out)  # Eq. (25)

@@ -13,6 +13,14 @@ every coordinate of a centre within :data:`MAX_COORDINATE` = 100 m of the origin
 length and wall thickness in [:data:`MIN_SIZE`, :data:`MAX_SIZE`] = [0.1 mm, 100 m]. Obstacle
 geoms use ``contype=2, conaffinity=1`` and the robot ``contype=1, conaffinity=2``, so only
 robot-vs-obstacle pairs are checked by MuJoCo.
+
+Obstacle kinds are registered (:data:`apf_mj.obstacles.KINDS`). Each kind declares, in its own
+file and once: its TOML ``type`` (:attr:`Obstacle.KIND`), its parameters (:attr:`Obstacle.PARAMS`,
+a tuple of :class:`Param`), from which the scenario reader, the sweep ranges
+(``<param>_low``/``<param>_high``), the sweep's CSV columns and its range checks follow; its
+packed float64 parameters for the compiled planner (:meth:`Obstacle.pack`, slots named in
+:attr:`Obstacle.PACK`) and its numba kernels on them (:attr:`Obstacle.DISTANCE_KERNEL`,
+:attr:`Obstacle.NORMAL_KERNEL`).
 """
 
 from __future__ import annotations
@@ -20,19 +28,39 @@ from __future__ import annotations
 import abc
 import math
 import numbers
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
 
+try:
+    import numba
+
+    #: Decorator of the obstacle kernels: compiled, cached on disk, no fast-math (the kernels
+    #: then agree with the numpy methods to rounding).
+    kernel = numba.njit(cache=True, fastmath=False, nogil=True)
+except ImportError:  # pragma: no cover - numba is a dependency
+
+    def kernel(f):
+        return f
+
+
 __all__ = [
+    "MAX_ANGLE",
     "MAX_COORDINATE",
+    "MAX_PACK",
     "MAX_SIZE",
     "MIN_SIZE",
     "OBSTACLE_CONAFFINITY",
     "OBSTACLE_CONTYPE",
     "OBSTACLE_GROUP",
+    "REQUIRED",
+    "VALUE_KINDS",
     "Obstacle",
+    "Param",
     "capsule_points",
+    "kernel",
 ]
 
 #: Collision bits of obstacle geoms (the robot uses contype=1, conaffinity=2).
@@ -45,10 +73,143 @@ MAX_COORDINATE = 100.0
 #: Smallest and largest radius, length or wall thickness [m] of an obstacle.
 MIN_SIZE = 1e-4
 MAX_SIZE = 100.0
+#: Largest |angle| [rad] of an obstacle's orientation (as of a scenario's poses): two turns.
+MAX_ANGLE = 4 * math.pi
+#: Most float64 slots of an obstacle's packed parameters (:meth:`Obstacle.pack`).
+MAX_PACK = 16
+
+#: What a parameter's value is, with its size: a point or a height [m] (1 or 3), a length or
+#: lengths [m] (1 or 3), a direction (3, not zero; normalised by the kind), ZYX Euler angles
+#: (yaw, pitch, roll) [rad] (3), a quaternion (w, x, y, z) (4, not zero; normalised by the kind),
+#: a whole number (1).
+VALUE_KINDS = {
+    "position": (1, 3),
+    "size": (1, 3),
+    "direction": (3,),
+    "angles": (3,),
+    "quat": (4,),
+    "int": (1,),
+}
+#: The bounds of each component of a value of each kind (an "int" parameter gives its own).
+KIND_BOUNDS = {
+    "position": (-MAX_COORDINATE, MAX_COORDINATE),
+    "size": (MIN_SIZE, MAX_SIZE),
+    "angles": (-MAX_ANGLE, MAX_ANGLE),
+}
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "REQUIRED"
+
+
+#: The default of a parameter that must be given.
+REQUIRED: Any = _Required()
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter of an obstacle kind, declared once in the kind's file.
+
+    Attributes:
+        name: the TOML key and the dataclass field of the kind.
+        size: number of values: 1, 3, or 4 (a quaternion).
+        unit: "m", "rad" or "" (a pure number).
+        kind: what the value is, a key of :data:`VALUE_KINDS` ("position", "size", "direction",
+            "angles", "quat", "int"); it fixes how a scenario file is read and bounded.
+        default: the value when the key is absent (None: the kind's own default, e.g. no
+            orientation), or :data:`REQUIRED`.
+        doc: one line for the reader (the README's table).
+        rangeable: whether a sweep may draw it from ``<name>_low``/``<name>_high`` (such a
+            parameter also gets CSV columns in the sweep's results).
+        bounds: (lo, hi) of each component; None: :data:`KIND_BOUNDS` of its kind.
+        excludes: parameters that may not be given together with this one (``quat`` excludes
+            ``euler_zyx``).
+    """
+
+    name: str
+    size: int
+    unit: str
+    kind: str
+    default: Any = REQUIRED
+    doc: str = ""
+    rangeable: bool = False
+    bounds: tuple[float, float] | None = None
+    excludes: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        sizes = VALUE_KINDS.get(self.kind)
+        if sizes is None:
+            raise ValueError(f"Param {self.name}: kind must be one of {sorted(VALUE_KINDS)}")
+        if self.size not in sizes:
+            raise ValueError(f"Param {self.name}: a {self.kind} has size {sizes}, not {self.size}")
+        if self.kind == "int" and self.bounds is None:
+            raise ValueError(f"Param {self.name}: an int parameter needs bounds")
+        if self.rangeable and self.kind not in KIND_BOUNDS:
+            raise ValueError(f"Param {self.name}: only positions, sizes and angles are rangeable")
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+    @property
+    def limits(self) -> tuple[float, float] | None:
+        """(lo, hi) of every component, or None (a direction or a quaternion: any non-zero)."""
+        return self.bounds if self.bounds is not None else KIND_BOUNDS.get(self.kind)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """Column names of the value in a table (a sweep's CSV): ``name``, or ``name_x`` ...
+        (``name_w`` ... for a quaternion)."""
+        if self.size == 1:
+            return (self.name,)
+        parts = "wxyz" if self.size == 4 else "xyz"
+        return tuple(f"{self.name}_{c}" for c in parts)
+
+    def flatten(self, value) -> tuple:
+        """The value as a tuple of ``size`` numbers (None: a tuple of Nones)."""
+        if value is None:
+            return (None,) * self.size
+        if self.size == 1:
+            return (value,)
+        return tuple(float(x) for x in value)
 
 
 class Obstacle(abc.ABC):
-    """A static rigid obstacle with exact signed-distance queries and a MuJoCo representation."""
+    """A static rigid obstacle with exact signed-distance queries and a MuJoCo representation.
+
+    Class attributes every kind declares:
+
+    * ``KIND``: its TOML ``type`` ("sphere"); ``PARAMS``: its :class:`Param` tuple, in the order
+      of the dataclass fields (the order sweeps draw them in);
+    * ``PACK``: the names of the float64 slots of :meth:`pack` (at most :data:`MAX_PACK`);
+    * ``DISTANCE_KERNEL``: numba ``distance(prm, x, y, z) -> float``, the signed distance [m] of
+      the point to the surface (negative inside), on ``prm = self.pack()``;
+    * ``NORMAL_KERNEL``: numba ``normal(prm, x, y, z, out)``, writes the outward unit gradient of
+      that distance into ``out`` (3,) (a fixed direction where it is not unique);
+    * ``SWEEP_BETWEEN`` (optional): the name of a position parameter that a sweep may place at a
+      fraction of the way from the start flange to the goal (``between_low``/``between_high``,
+      ``offset``); None: the kind has no such placement.
+    """
+
+    KIND: ClassVar[str] = ""
+    PARAMS: ClassVar[tuple[Param, ...]] = ()
+    PACK: ClassVar[tuple[str, ...]] = ()
+    DISTANCE_KERNEL: ClassVar[Any] = None
+    NORMAL_KERNEL: ClassVar[Any] = None
+    SWEEP_BETWEEN: ClassVar[str | None] = None
+
+    @classmethod
+    def param(cls, name: str) -> Param:
+        """The declared parameter ``name`` (KeyError if the kind has none)."""
+        for p in cls.PARAMS:
+            if p.name == name:
+                return p
+        raise KeyError(f"{cls.__name__} has no parameter {name!r}")
+
+    def pack(self) -> np.ndarray:
+        """The kernels' parameters: float64, shape (len(PACK),), slot i named ``PACK[i]``."""
+        raise NotImplementedError(f"{type(self).__name__} has no packed parameters")
 
     @abc.abstractmethod
     def distance(self, points: np.ndarray) -> np.ndarray | float:
@@ -147,11 +308,11 @@ def as_point(value, what: str) -> np.ndarray:
 
 
 def check_vec3(
-    cls: str, field: str, value, bound: float | None = None
+    cls: str, field: str, value, bound: float | None = None, unit: str = "m"
 ) -> tuple[float, float, float]:
     """Validate a dataclass field that must be three finite numbers; returns a tuple of floats.
 
-    With ``bound``, every component must also lie in [-bound, bound].
+    With ``bound``, every component must also lie in [-bound, bound] (in ``unit``).
     """
     try:
         arr = np.asarray(value, dtype=float)
@@ -162,7 +323,7 @@ def check_vec3(
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{cls}.{field} must be finite, got {value!r}")
     if bound is not None and not np.all(np.abs(arr) <= bound):
-        raise ValueError(f"{cls}.{field} must lie within +-{bound:g} m, got {value!r}")
+        raise ValueError(f"{cls}.{field} must lie within +-{bound:g} {unit}, got {value!r}")
     return (float(arr[0]), float(arr[1]), float(arr[2]))
 
 
@@ -186,6 +347,67 @@ def check_size(cls: str, field: str, value) -> float:
             f"{cls}.{field} must be in [{MIN_SIZE:g}, {MAX_SIZE:g}] [m], got {value!r}"
         )
     return v
+
+
+def check_sizes(cls: str, field: str, value) -> tuple[float, float, float]:
+    """Validate three lengths [m], each a finite number in [MIN_SIZE, MAX_SIZE]; as a tuple."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
+        raise ValueError(f"{cls}.{field} must be three numbers [m], got {value!r}")
+    out = []
+    for v in value:
+        v = float(v) if isinstance(v, np.floating) else v
+        try:
+            out.append(check_size(cls, field, v))
+        except ValueError:
+            raise ValueError(
+                f"{cls}.{field} must be three numbers in [{MIN_SIZE:g}, {MAX_SIZE:g}] [m], got "
+                f"{value!r}"
+            ) from None
+    return (out[0], out[1], out[2])
+
+
+def check_quat(cls: str, field: str, value) -> tuple[float, float, float, float]:
+    """Validate a quaternion (w, x, y, z): four finite numbers, not all zero; returns it
+    normalised (scaled by its largest component first, so huge or tiny values are fine)."""
+    try:
+        q = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{cls}.{field} must be four finite numbers, got {value!r}") from None
+    if q.shape != (4,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"{cls}.{field} must be four finite numbers (w, x, y, z), got {value!r}")
+    big = float(np.abs(q).max())
+    if not big > 0.0:
+        raise ValueError(f"{cls}.{field} must be a non-zero quaternion, got {value!r}")
+    q = q / big
+    q = q / float(np.linalg.norm(q))
+    return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+
+
+_INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0  # 1/golden ratio, 0.618...
+
+
+def golden_min(fun, lo: float, hi: float, tol: float) -> float:
+    """Golden-section search for the minimum of ``fun`` on [lo, hi]; returns the best value seen.
+
+    Stops when the bracket is shorter than ``tol``. The end points are evaluated too, so a
+    minimum at a bracket end (e.g. the segment's end point) is found exactly. Exact (to ``tol``)
+    for a unimodal ``fun``, e.g. any convex one.
+    """
+    f_lo, f_hi = fun(lo), fun(hi)
+    best = min(f_lo, f_hi)
+    c = hi - _INV_PHI * (hi - lo)
+    d = lo + _INV_PHI * (hi - lo)
+    fc, fd = fun(c), fun(d)
+    while hi - lo > tol:
+        if fc <= fd:
+            hi, d, fd = d, c, fc
+            c = hi - _INV_PHI * (hi - lo)
+            fc = fun(c)
+        else:
+            lo, c, fc = c, d, fd
+            d = lo + _INV_PHI * (hi - lo)
+            fd = fun(d)
+    return min(best, fc, fd)
 
 
 def check_capsule(p0, p1, radius) -> tuple[np.ndarray, np.ndarray, float]:

@@ -9,24 +9,52 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import mujoco
 import numpy as np
 
-from .base import Obstacle, as_points, check_capsule
+from .base import Obstacle, Param, as_points, check_capsule, kernel
 
-__all__ = ["Floor"]
+__all__ = ["Floor", "distance", "normal"]
+
+
+# Compiled kernels on Floor.pack(): PACK = height.
+@kernel
+def distance(prm, x, y, z):
+    """Signed distance [m] ``z - height`` (Floor.distance)."""
+    height = prm[0]
+    return z - height
+
+
+@kernel
+def normal(prm, x, y, z, out):
+    """Straight up, into out (3,)."""
+    out[0], out[1], out[2] = 0.0, 0.0, 1.0
 
 
 @dataclass(frozen=True)
 class Floor(Obstacle):
-    """The half-space z < ``height`` [m]."""
+    """The half-space z < ``height`` [m]. Not a scenario-file kind: the scene always has it."""
+
+    # Compiled kernels (module functions above; set before the methods of the same name).
+    DISTANCE_KERNEL: ClassVar = staticmethod(distance)
+    NORMAL_KERNEL: ClassVar = staticmethod(normal)
+    KIND: ClassVar[str] = "floor"
+    PARAMS: ClassVar[tuple[Param, ...]] = (
+        Param("height", 1, "m", "position", default=0.0, doc="height of the plane"),
+    )
+    PACK: ClassVar[tuple[str, ...]] = ("height",)
 
     height: float = 0.0
 
     def __post_init__(self):
         if not math.isfinite(self.height):
             raise ValueError(f"Floor.height must be finite, got {self.height!r}")
+
+    def pack(self) -> np.ndarray:
+        """The kernels' parameters (slots named in :attr:`PACK`)."""
+        return np.array([self.height], dtype=float)
 
     def distance(self, points):
         p, single = as_points(points)

@@ -27,6 +27,7 @@ import functools
 import math
 import numbers
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import mujoco
 import numpy as np
@@ -38,15 +39,88 @@ from .base import (
     OBSTACLE_CONTYPE,
     OBSTACLE_GROUP,
     Obstacle,
+    Param,
     as_points,
     check_capsule,
     check_size,
     check_vec3,
+    kernel,
 )
+from .base import golden_min as _golden_min
 
-__all__ = ["Gantry"]
+__all__ = ["Gantry", "distance", "local_coordinates", "normal", "to_world"]
 
-_INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0  # 1/golden ratio, 0.618...
+
+# ---------------------------------------------------------------------------------------------
+# Compiled kernels on Gantry.pack(): PACK = centre (3), the rotation R row-major (9; its columns
+# are the local x, y, z axes in the world), bore radius, outer radius, half length, and the
+# rectangle's centre in r, (bore + outer) / 2.
+@kernel
+def local_coordinates(prm, x, y, z):
+    """The gantry-frame coordinates (R^T (p - c)) of the world point (x, y, z)."""
+    cx, cy, cz = prm[0], prm[1], prm[2]
+    r00, r01, r02 = prm[3], prm[4], prm[5]
+    r10, r11, r12 = prm[6], prm[7], prm[8]
+    r20, r21, r22 = prm[9], prm[10], prm[11]
+    dx, dy, dz = x - cx, y - cy, z - cz
+    lx = r00 * dx + r10 * dy + r20 * dz
+    ly = r01 * dx + r11 * dy + r21 * dz
+    lz = r02 * dx + r12 * dy + r22 * dz
+    return lx, ly, lz
+
+
+@kernel
+def to_world(prm, fx, fy, fz, out):
+    """A gantry-frame vector rotated to the world (R f, Eq. 25), into out (3,)."""
+    r00, r01, r02 = prm[3], prm[4], prm[5]
+    r10, r11, r12 = prm[6], prm[7], prm[8]
+    r20, r21, r22 = prm[9], prm[10], prm[11]
+    out[0] = r00 * fx + r01 * fy + r02 * fz
+    out[1] = r10 * fx + r11 * fy + r12 * fz
+    out[2] = r20 * fx + r21 * fy + r22 * fz
+
+
+@kernel
+def distance(prm, x, y, z):
+    """Signed distance [m]: the meridian-plane distance to the rectangle [R, R_out] x [-L/2, L/2]
+    (Gantry.distance)."""
+    bore, outer, half_length, mid_radius = prm[12], prm[13], prm[14], prm[15]
+    lx, ly, lz = local_coordinates(prm, x, y, z)
+    r = math.sqrt(lx * lx + ly * ly)
+    half_wall = 0.5 * (outer - bore)
+    qr = abs(r - mid_radius) - half_wall
+    qz = abs(lz) - half_length
+    if qr > 0.0 or qz > 0.0:
+        return math.hypot(max(qr, 0.0), max(qz, 0.0))
+    return max(qr, qz)
+
+
+@kernel
+def normal(prm, x, y, z, out):
+    """Outward unit gradient of :func:`distance` into out (3,) (Gantry.normals): the gradient of
+    the rectangle distance in the meridian half-plane, along the point's radial direction (local
+    +x on the axis); inside the material, toward the nearest face."""
+    bore, outer, half_length, mid_radius = prm[12], prm[13], prm[14], prm[15]
+    lx, ly, lz = local_coordinates(prm, x, y, z)
+    r = math.sqrt(lx * lx + ly * ly)
+    half_wall = 0.5 * (outer - bore)
+    sr = 1.0 if r >= mid_radius else -1.0
+    sz = 1.0 if lz >= 0.0 else -1.0
+    qr = abs(r - mid_radius) - half_wall
+    qz = abs(lz) - half_length
+    if qr <= 0.0 and qz <= 0.0:
+        gr = 1.0 if qr >= qz else 0.0
+        gz = 0.0 if qr >= qz else 1.0
+    else:
+        gr = max(qr, 0.0)
+        gz = max(qz, 0.0)
+    n = math.sqrt(gr * gr + gz * gz)
+    gr, gz = sr * gr / n, sz * gz / n
+    if r > 0.0:
+        ux, uy = lx / r, ly / r
+    else:
+        ux, uy = 1.0, 0.0
+    to_world(prm, gr * ux, gr * uy, gz, out)
 
 
 @dataclass(frozen=True)
@@ -70,6 +144,40 @@ class Gantry(Obstacle):
         ValueError: on a bad field; the message names it (e.g. ``Gantry.bore_radius``).
     """
 
+    # Compiled kernels (module functions above; set before the methods of the same name).
+    DISTANCE_KERNEL: ClassVar = staticmethod(distance)
+    NORMAL_KERNEL: ClassVar = staticmethod(normal)
+    #: Bounds of :attr:`segments` (256 prisms compile in a few milliseconds).
+    MIN_SEGMENTS = 3
+    MAX_SEGMENTS = 256
+    KIND: ClassVar[str] = "gantry"
+    PARAMS: ClassVar[tuple[Param, ...]] = (
+        Param("center", 3, "m", "position", doc="centre of the ring", rangeable=True),
+        Param("axis", 3, "", "direction", default=(0.0, 0.0, 1.0), doc="bore axis direction"),
+        Param("bore_radius", 1, "m", "size", doc="inner radius R", rangeable=True),
+        Param("outer_radius", 1, "m", "size", doc="outer radius R_out > R", rangeable=True),
+        Param("length", 1, "m", "size", doc="extent L along the axis", rangeable=True),
+        Param(
+            "segments",
+            1,
+            "",
+            "int",
+            default=32,
+            doc="convex prisms of the MuJoCo ring",
+            bounds=(MIN_SEGMENTS, MAX_SEGMENTS),
+        ),
+    )
+    PACK: ClassVar[tuple[str, ...]] = (
+        "center_x",
+        "center_y",
+        "center_z",
+        *(f"rotation_{i}{j}" for i in range(3) for j in range(3)),
+        "bore_radius",
+        "outer_radius",
+        "half_length",
+        "mid_radius",
+    )
+
     center: tuple[float, float, float]
     axis: tuple[float, float, float]
     bore_radius: float
@@ -84,9 +192,6 @@ class Gantry(Obstacle):
     CAPSULE_SAMPLE_SPACING = 0.002
     #: Bracket width [m] at which the golden-section refinement stops.
     CAPSULE_TOL = 1e-9
-    #: Bounds of :attr:`segments` (256 prisms compile in a few milliseconds).
-    MIN_SEGMENTS = 3
-    MAX_SEGMENTS = 256
 
     def __post_init__(self):
         cls = "Gantry"
@@ -104,7 +209,7 @@ class Gantry(Obstacle):
         r_out = check_size(cls, "outer_radius", self.outer_radius)
         if not r_in < r_out:
             raise ValueError(
-                f"Gantry.bore_radius must be < Gantry.outer_radius, got bore_radius={r_in!r}, "
+                f"Gantry.bore_radius must be below outer_radius, got bore_radius={r_in!r}, "
                 f"outer_radius={r_out!r}"
             )
         if not r_out - r_in >= MIN_SIZE * (1.0 - 1e-6):  # slack: 0.5001 - 0.5 < 1e-4
@@ -133,6 +238,20 @@ class Gantry(Obstacle):
         object.__setattr__(self, "_rc", 0.5 * (r_in + r_out))  # rectangle centre in r
         object.__setattr__(self, "_hr", 0.5 * (r_out - r_in))  # rectangle half-width in r
         object.__setattr__(self, "_hz", 0.5 * self.length)  # rectangle half-height in z
+
+    def pack(self) -> np.ndarray:
+        """The kernels' parameters (slots named in :attr:`PACK`)."""
+        return np.array(
+            [
+                *self.center,
+                *np.asarray(self.rotation).reshape(9),
+                self.bore_radius,
+                self.outer_radius,
+                0.5 * self.length,
+                0.5 * (self.bore_radius + self.outer_radius),
+            ],
+            dtype=float,
+        )
 
     # ---------------------------------------------------------------- frames and tolerances
 
@@ -384,26 +503,3 @@ def _unit_grid(n: int) -> np.ndarray:
     t = np.linspace(0.0, 1.0, n)
     t.setflags(write=False)
     return t
-
-
-def _golden_min(fun, lo: float, hi: float, tol: float) -> float:
-    """Golden-section search for the minimum of ``fun`` on [lo, hi]; returns the best value seen.
-
-    Stops when the bracket is shorter than ``tol``. The end points are evaluated too, so a
-    minimum at a bracket end (e.g. the segment's end point) is found exactly.
-    """
-    f_lo, f_hi = fun(lo), fun(hi)
-    best = min(f_lo, f_hi)
-    c = hi - _INV_PHI * (hi - lo)
-    d = lo + _INV_PHI * (hi - lo)
-    fc, fd = fun(c), fun(d)
-    while hi - lo > tol:
-        if fc <= fd:
-            hi, d, fd = d, c, fc
-            c = hi - _INV_PHI * (hi - lo)
-            fc = fun(c)
-        else:
-            lo, c, fc = c, d, fd
-            d = lo + _INV_PHI * (hi - lo)
-            fd = fun(d)
-    return min(best, fc, fd)

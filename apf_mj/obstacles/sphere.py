@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import mujoco
 import numpy as np
@@ -14,13 +15,36 @@ from .base import (
     OBSTACLE_CONTYPE,
     OBSTACLE_GROUP,
     Obstacle,
+    Param,
     as_points,
     check_capsule,
     check_size,
     check_vec3,
+    kernel,
 )
 
-__all__ = ["Sphere"]
+__all__ = ["Sphere", "distance", "normal"]
+
+
+# Compiled kernels on Sphere.pack(): PACK = centre (3), radius.
+@kernel
+def distance(prm, x, y, z):
+    """Signed distance [m] ``|p - c| - r`` (Sphere.distance)."""
+    cx, cy, cz, r = prm[0], prm[1], prm[2], prm[3]
+    dx, dy, dz = x - cx, y - cy, z - cz
+    return math.sqrt(dx * dx + dy * dy + dz * dz) - r
+
+
+@kernel
+def normal(prm, x, y, z, out):
+    """The unit vector from the centre toward the point into out (3,); +x at the centre."""
+    cx, cy, cz = prm[0], prm[1], prm[2]
+    dx, dy, dz = x - cx, y - cy, z - cz
+    n = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if n > 0.0:
+        out[0], out[1], out[2] = dx / n, dy / n, dz / n
+    else:
+        out[0], out[1], out[2] = 1.0, 0.0, 0.0
 
 
 @dataclass(frozen=True)
@@ -37,6 +61,19 @@ class Sphere(Obstacle):
             field (``Sphere.center`` / ``Sphere.radius``).
     """
 
+    # Compiled kernels (module functions above; set before the methods of the same name).
+    DISTANCE_KERNEL: ClassVar = staticmethod(distance)
+    NORMAL_KERNEL: ClassVar = staticmethod(normal)
+    KIND: ClassVar[str] = "sphere"
+    PARAMS: ClassVar[tuple[Param, ...]] = (
+        Param("center", 3, "m", "position", doc="centre", rangeable=True),
+        Param("radius", 1, "m", "size", doc="radius", rangeable=True),
+    )
+    PACK: ClassVar[tuple[str, ...]] = ("center_x", "center_y", "center_z", "radius")
+    #: A sweep may place the centre between the start flange and the goal (``between_low``,
+    #: ``between_high``: the fraction of the way; ``offset``: a uniform cube half-width [m]).
+    SWEEP_BETWEEN: ClassVar[str | None] = "center"
+
     center: tuple[float, float, float]
     radius: float
 
@@ -47,6 +84,10 @@ class Sphere(Obstacle):
         center = check_vec3("Sphere", "center", self.center, MAX_COORDINATE)
         object.__setattr__(self, "center", center)
         object.__setattr__(self, "radius", check_size("Sphere", "radius", self.radius))
+
+    def pack(self) -> np.ndarray:
+        """The kernels' parameters (slots named in :attr:`PACK`)."""
+        return np.array([*self.center, self.radius], dtype=float)
 
     # ---------------------------------------------------------------- analytic geometry
 

@@ -1,0 +1,65 @@
+"""The planner's compiled kernels (numba), one module per concept.
+
+* :mod:`.kinematics`: modified-DH forward kinematics of any serial arm (Eq. 1), the flange
+  Jacobian and the point-Jacobian products of Eqs. (7) and (13), rotation matrix to quaternion.
+* :mod:`.geometry`: the signed distance and outward normal of every registered obstacle kind
+  (dispatched over :data:`apf_mj.obstacles.ALL_KINDS`, whose kernels live in each kind's own
+  file), and the exact capsule-obstacle distance.
+* :mod:`.clearance`: link samples in the world and their per-capsule sampled clearances.
+* :mod:`.window`: the local-minimum detector of Section 3 (shared with the numpy planner and the
+  mink baseline through :class:`apf_mj.local_minimum.LocalMinimumDetector`).
+* :mod:`.step`: one APF step (Eqs. 8-17 and the escape), composed of the above.
+
+Data crosses into the kernels as a few typed arrays whose fields are named (numpy structured
+dtypes, :mod:`.layout`), so a kernel reads ``params.k_rep``, never ``prm[2]``.
+
+Numba caches compiled code on disk per source file. The obstacle registry is read at import, so
+a cache compiled for another registry would be stale: :func:`_drop_stale_cache` deletes this
+package's cache files when the registered kinds change.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+try:
+    import numba
+    from numba.core.errors import NumbaExperimentalFeatureWarning
+
+    # literal_unroll over the registered kinds' kernels types them as first-class functions.
+    warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
+    njit = numba.njit(cache=True, fastmath=False, nogil=True)
+except ImportError:  # pragma: no cover - numba is a dependency
+    numba = None
+
+    def njit(f):
+        return f
+
+
+__all__ = ["available", "njit"]
+
+
+def available() -> bool:
+    """Whether numba is installed (the compiled planner falls back to the reference without)."""
+    return numba is not None
+
+
+def _drop_stale_cache() -> None:
+    from ..obstacles import ALL_KINDS
+
+    stamp = ",".join(f"{k.__module__}.{k.__qualname__}" for k in ALL_KINDS)
+    cache = Path(__file__).parent / "__pycache__"
+    mark = cache / "registry.txt"
+    try:
+        if mark.exists() and mark.read_text() == stamp:
+            return
+        for p in cache.glob("*.nb[ci]"):
+            p.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        mark.write_text(stamp)
+    except OSError:  # a read-only install: numba then caches elsewhere or not at all
+        pass
+
+
+_drop_stale_cache()

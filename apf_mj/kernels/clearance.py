@@ -1,0 +1,63 @@
+"""Compiled link samples and clearances (the numpy reference is :mod:`apf_mj.clearance`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import njit
+from .geometry import distance
+from .kinematics import fk
+
+__all__ = ["sample_points", "sampled_clearance"]
+
+
+@njit
+def sample_points(rot, org, capsules, samples, pts):
+    """World positions [m] of the capsule-axis samples (CapsuleSamples.points) into pts (m, 3).
+
+    ``capsules``: :data:`~apf_mj.kernels.layout.CAPSULE` array; ``samples``:
+    :data:`~apf_mj.kernels.layout.SAMPLE` array.
+    """
+    ncap = capsules.shape[0]
+    ends = np.empty((ncap, 2, 3))
+    for c in range(ncap):
+        cap = capsules[c]
+        f = cap.frame
+        for k in range(3):
+            ends[c, 0, k] = (
+                org[f, k]
+                + rot[f, k, 0] * cap.p0[0]
+                + rot[f, k, 1] * cap.p0[1]
+                + rot[f, k, 2] * cap.p0[2]
+            )
+            ends[c, 1, k] = (
+                org[f, k]
+                + rot[f, k, 0] * cap.p1[0]
+                + rot[f, k, 1] * cap.p1[1]
+                + rot[f, k, 2] * cap.p1[2]
+            )
+    for i in range(samples.shape[0]):
+        s = samples[i]
+        for k in range(3):
+            pts[i, k] = ends[s.capsule, 0, k] + s.t * (
+                ends[s.capsule, 1, k] - ends[s.capsule, 0, k]
+            )
+
+
+@njit
+def sampled_clearance(joints, capsules, samples, fields, q, out):
+    """Per capsule and field, the smallest sampled surface clearance [m] at q: out (ncap, nf)."""
+    n = joints.shape[0]
+    rot = np.empty((n, 3, 3))
+    org = np.empty((n, 3))
+    fk(joints, q, rot, org)
+    pts = np.empty((samples.shape[0], 3))
+    sample_points(rot, org, capsules, samples, pts)
+    out[:, :] = np.inf
+    for i in range(samples.shape[0]):
+        s = samples[i]
+        for f in range(fields.shape[0]):
+            fd = fields[f]
+            d = distance(fd.kind, fd.prm, pts[i, 0], pts[i, 1], pts[i, 2]) - s.radius
+            if d < out[s.capsule, f]:
+                out[s.capsule, f] = d

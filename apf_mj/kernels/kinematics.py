@@ -1,0 +1,108 @@
+"""Compiled kinematics of a serial arm from its modified-DH table (any number of joints).
+
+The numpy reference is :mod:`apf_mj.dh` (and MuJoCo's ``mj_kinematics`` in
+:class:`apf_mj.kinematics.Kinematics`); tests hold these kernels to both.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import njit
+
+__all__ = ["add_point_torque", "flange_jacobian", "fk", "mat2quat"]
+
+
+@njit
+def fk(joints, q, rot, org):
+    """Eq. (1): world rotation ``rot`` (n, 3, 3) and origin ``org`` (n, 3) of DH frames 1..n.
+
+    ``joints`` is a :data:`~apf_mj.kernels.layout.JOINT` array; frame i is placed in frame i-1 by
+    the matrix printed before Eq. (1), RotX(alpha) TransX(a) RotZ(theta) TransZ(d).
+    """
+    r = np.eye(3)
+    p = np.zeros(3)
+    nr = np.empty((3, 3))
+    for i in range(joints.shape[0]):
+        jt = joints[i]
+        theta = q[i] + jt.offset
+        ct, st = math.cos(theta), math.sin(theta)
+        ca, sa = math.cos(jt.alpha), math.sin(jt.alpha)
+        # ^{i-1}T_i: rotation rows (ct, -st, 0), (st ca, ct ca, -sa), (st sa, ct sa, ca)
+        m00, m01 = ct, -st
+        m10, m11, m12 = st * ca, ct * ca, -sa
+        m20, m21, m22 = st * sa, ct * sa, ca
+        tx, ty, tz = jt.a, -jt.d * sa, jt.d * ca
+        for k in range(3):
+            p_k = p[k] + r[k, 0] * tx + r[k, 1] * ty + r[k, 2] * tz
+            nr[k, 0] = r[k, 0] * m00 + r[k, 1] * m10 + r[k, 2] * m20
+            nr[k, 1] = r[k, 0] * m01 + r[k, 1] * m11 + r[k, 2] * m21
+            nr[k, 2] = r[k, 1] * m12 + r[k, 2] * m22
+            org[i, k] = p_k
+        for k in range(3):
+            p[k] = org[i, k]
+            for c in range(3):
+                r[k, c] = nr[k, c]
+                rot[i, k, c] = nr[k, c]
+
+
+@njit
+def mat2quat(r, out):
+    """Unit quaternion (w, x, y, z) of a rotation matrix, w >= 0 (as mju_mat2Quat)."""
+    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    if tr > 0:
+        out[0] = 0.5 * math.sqrt(1 + tr)
+        out[1] = 0.25 * (r[2, 1] - r[1, 2]) / out[0]
+        out[2] = 0.25 * (r[0, 2] - r[2, 0]) / out[0]
+        out[3] = 0.25 * (r[1, 0] - r[0, 1]) / out[0]
+    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
+        out[1] = 0.5 * math.sqrt(1 + r[0, 0] - r[1, 1] - r[2, 2])
+        out[0] = 0.25 * (r[2, 1] - r[1, 2]) / out[1]
+        out[2] = 0.25 * (r[0, 1] + r[1, 0]) / out[1]
+        out[3] = 0.25 * (r[0, 2] + r[2, 0]) / out[1]
+    elif r[1, 1] > r[2, 2]:
+        out[2] = 0.5 * math.sqrt(1 - r[0, 0] + r[1, 1] - r[2, 2])
+        out[0] = 0.25 * (r[0, 2] - r[2, 0]) / out[2]
+        out[1] = 0.25 * (r[0, 1] + r[1, 0]) / out[2]
+        out[3] = 0.25 * (r[1, 2] + r[2, 1]) / out[2]
+    else:
+        out[3] = 0.5 * math.sqrt(1 - r[0, 0] - r[1, 1] + r[2, 2])
+        out[0] = 0.25 * (r[1, 0] - r[0, 1]) / out[3]
+        out[1] = 0.25 * (r[0, 2] + r[2, 0]) / out[3]
+        out[2] = 0.25 * (r[1, 2] + r[2, 1]) / out[3]
+    n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
+    s = 1.0 / n if out[0] >= 0 else -1.0 / n
+    for k in range(4):
+        out[k] *= s
+
+
+@njit
+def flange_jacobian(rot, org, jac):
+    """Jacobian (6, n) of the last frame's origin, rows [J_v; J_w] (Eq. 7): column j is
+    (z_j x (p - o_j); z_j) for a revolute joint about z_j."""
+    n = rot.shape[0]
+    fp = org[n - 1]
+    for j in range(n):
+        zx, zy, zz = rot[j, 0, 2], rot[j, 1, 2], rot[j, 2, 2]
+        rx, ry, rz = fp[0] - org[j, 0], fp[1] - org[j, 1], fp[2] - org[j, 2]
+        jac[0, j] = zy * rz - zz * ry
+        jac[1, j] = zz * rx - zx * rz
+        jac[2, j] = zx * ry - zy * rx
+        jac[3, j], jac[4, j], jac[5, j] = zx, zy, zz
+
+
+@njit
+def add_point_torque(rot, org, frame, x, y, z, force, inv_clearance, torque, weights):
+    """Eq. (13) for one critical point on DH frame ``frame`` (0-based) at (x, y, z):
+    torque += J_v^T force, with J_v's columns z_j x (p - o_j) for the joints j <= frame (Eq. 7:
+    later joints do not move the point); and the Eq. (15) weights += |J_v|^T 1 / |dX|."""
+    for j in range(frame + 1):
+        zx, zy, zz = rot[j, 0, 2], rot[j, 1, 2], rot[j, 2, 2]
+        rx, ry, rz = x - org[j, 0], y - org[j, 1], z - org[j, 2]
+        j0 = zy * rz - zz * ry
+        j1 = zz * rx - zx * rz
+        j2 = zx * ry - zy * rx
+        torque[j] += j0 * force[0] + j1 * force[1] + j2 * force[2]
+        weights[j] += (abs(j0) + abs(j1) + abs(j2)) * inv_clearance

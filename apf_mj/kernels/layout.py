@@ -1,0 +1,199 @@
+"""Named layouts of the data the compiled kernels take: numpy structured dtypes.
+
+A kernel receives a handful of arrays whose records have named fields (``params.k_rep``,
+``joints[j].q_min``, ``fields[f].influence``), so the data flow reads like the numpy planner's.
+Each layout is built once per planner (:mod:`apf_mj.fast_planner`) from the robot description,
+the obstacles and the settings; only ``q``, ``state`` and the detector's window change per step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "CAPSULE",
+    "FIELD",
+    "JOINT",
+    "PACK_SIZE",
+    "PARAMS",
+    "PROFILES",
+    "SAMPLE",
+    "STATE",
+    "WINDOW",
+]
+
+#: Floats of an obstacle's packed parameters (each kind names its slots in ``PACK``).
+PACK_SIZE = 16
+
+#: One joint of the arm: its modified-DH row (Table 1: a_{i-1}, alpha_{i-1}, d_i, offset) and
+#: range [rad].
+JOINT = np.dtype(
+    [
+        ("a", "f8"),
+        ("alpha", "f8"),
+        ("d", "f8"),
+        ("offset", "f8"),
+        ("q_min", "f8"),
+        ("q_max", "f8"),
+    ]
+)
+
+#: One link capsule: the index of its DH frame (0-based: link - 1) and its axis end points in
+#: that frame [m].
+CAPSULE = np.dtype([("frame", "i8"), ("p0", "f8", (3,)), ("p1", "f8", (3,))])
+
+#: One sample on a capsule axis (the critical-point candidates): p0 + t (p1 - p0).
+SAMPLE = np.dtype([("capsule", "i8"), ("t", "f8"), ("radius", "f8")])
+
+#: One repulsive field: its obstacle's kind (index into apf_mj.obstacles.ALL_KINDS) and packed
+#: parameters, the literal gantry variant flag, its influence distance rho_0 [m], the links it
+#: acts on (bit j: link j + 1) and whether it counts for the reported clearance (not the floor).
+FIELD = np.dtype(
+    [
+        ("kind", "i8"),
+        ("literal", "i8"),
+        ("influence", "f8"),
+        ("links", "i8"),
+        ("obstacle", "i8"),
+        ("prm", "f8", (PACK_SIZE,)),
+    ]
+)
+
+#: ``repulsion_profile`` as an integer (see PlannerSettings).
+PROFILES = {"paper": 0, "continuous": 1, "firas": 2}
+
+#: The planner settings of one step (apf_mj.settings.PlannerSettings) and the goal.
+PARAMS = np.dtype(
+    [
+        ("k_att_position", "f8"),
+        ("k_att_orientation", "f8"),
+        ("k_rep", "f8"),
+        ("k_firas", "f8"),
+        ("profile", "i8"),
+        ("paper_weights", "i8"),
+        ("position_tolerance", "f8"),
+        ("orientation_tolerance", "f8"),
+        ("slow_down_distance", "f8"),
+        ("slow_down_angle", "f8"),
+        ("fade_distance", "f8"),
+        ("fade_angle", "f8"),
+        ("step_size", "f8"),
+        ("minimum_threshold", "f8"),
+        ("escape", "i8"),
+        ("max_escapes", "i8"),
+        ("escape_steps", "i8"),
+        ("escape_gain", "f8"),
+        ("goal_pos", "f8", (3,)),
+        ("goal_quat", "f8", (4,)),
+    ]
+)
+
+#: The planner's state between steps (escape) and what the last step saw (outputs).
+STATE = np.dtype(
+    [
+        # carried from step to step
+        ("escape_left", "i8"),  # steps the current escape force still acts
+        ("escapes", "i8"),
+        ("local_minima", "i8"),
+        ("escape_dir", "f8", (3,)),
+        # outputs of the last step
+        ("reached", "i8"),
+        ("n_critical", "i8"),
+        ("local_minimum", "i8"),
+        ("escaping", "i8"),
+        ("escape_started", "i8"),
+        ("trapped", "i8"),
+        ("position_error", "f8"),
+        ("orientation_error", "f8"),
+        ("min_clearance", "f8"),
+    ]
+)
+
+#: The local-minimum detector's bookkeeping (its window of configurations is separate arrays:
+#: see apf_mj.local_minimum).
+WINDOW = np.dtype([("count", "i8"), ("head", "i8"), ("has_last", "i8"), ("step_sum", "f8")])
+
+
+# ---------------------------------------------------------------------------------------------
+# Building the layouts from the project's objects
+def pack_joints(robot, model=None) -> np.ndarray:
+    """JOINT records of ``robot``; the ranges from ``model`` when given (the compiled scene's,
+    which the reference planner clamps to), else the robot's own."""
+    n = robot.njoints
+    out = np.zeros(n, JOINT)
+    dh = robot.dh
+    out["a"], out["alpha"], out["d"], out["offset"] = dh.a, dh.alpha, dh.d, dh.offset
+    if model is not None:
+        ids = [model.joint(name).id for name in robot.joint_names]
+        out["q_min"], out["q_max"] = model.jnt_range[ids, 0], model.jnt_range[ids, 1]
+    else:
+        out["q_min"] = [lo for lo, _ in robot.joint_ranges]
+        out["q_max"] = [hi for _, hi in robot.joint_ranges]
+    return out
+
+
+def pack_capsules(robot) -> np.ndarray:
+    """CAPSULE records of the robot's capsules, in their order."""
+    out = np.zeros(len(robot.capsules), CAPSULE)
+    for i, c in enumerate(robot.capsules):
+        out[i]["frame"] = c.link - 1
+        out[i]["p0"], out[i]["p1"] = c.p0, c.p1
+    return out
+
+
+def pack_samples(samples) -> np.ndarray:
+    """SAMPLE records of an :class:`apf_mj.clearance.CapsuleSamples`."""
+    out = np.zeros(len(samples), SAMPLE)
+    out["capsule"] = samples.capsule
+    out["t"] = samples.t
+    out["radius"] = samples.radius
+    return out
+
+
+def pack_field(obstacle, *, literal: bool, influence: float, links, counts: bool) -> np.ndarray:
+    """One FIELD record: ``obstacle``'s kind and parameters, the literal gantry variant flag,
+    rho_0 [m], the links it acts on (booleans, link 1 first) and whether it counts for the
+    reported clearance."""
+    from .geometry import KIND_INDEX
+
+    rec = np.zeros((), FIELD)
+    rec["kind"] = KIND_INDEX[type(obstacle)]
+    rec["literal"] = 1 if literal else 0
+    rec["influence"] = influence
+    rec["links"] = sum(1 << i for i, on in enumerate(links) if on)
+    rec["obstacle"] = 1 if counts else 0
+    prm = np.asarray(obstacle.pack(), dtype=float)
+    if prm.size > PACK_SIZE:
+        raise ValueError(f"{type(obstacle).__name__}.pack() has {prm.size} > {PACK_SIZE} floats")
+    rec["prm"][: prm.size] = prm
+    return rec
+
+
+def pack_params(settings, goal) -> np.ndarray:
+    """The PARAMS record of planner ``settings`` (apf_mj.settings.PlannerSettings) and ``goal``
+    (an apf_mj.scenario.Pose)."""
+    s = settings
+    p = np.zeros(1, PARAMS)
+    r = p[0]
+    for name in (
+        "k_att_position",
+        "k_att_orientation",
+        "k_rep",
+        "k_firas",
+        "position_tolerance",
+        "orientation_tolerance",
+        "slow_down_distance",
+        "slow_down_angle",
+        "step_size",
+        "minimum_threshold",
+        "max_escapes",
+        "escape_steps",
+        "escape_gain",
+    ):
+        r[name] = getattr(s, name)
+    r["fade_distance"], r["fade_angle"] = s.repulsion_fade_distance, s.repulsion_fade_angle
+    r["profile"] = PROFILES[s.repulsion_profile]
+    r["paper_weights"] = 1 if s.paper_weights else 0
+    r["escape"] = 1 if s.escape else 0
+    r["goal_pos"], r["goal_quat"] = goal.position, goal.quat
+    return p

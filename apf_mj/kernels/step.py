@@ -1,0 +1,248 @@
+"""One APF step, compiled: the algorithm of :class:`apf_mj.planner.APFPlanner`, in the same order.
+
+:func:`apf_step` composes four kernels, each the compiled twin of a part of the numpy planner:
+
+1. :func:`attract` - Eqs. (8)-(11) at the flange: the attractive wrench and its torque;
+2. :func:`repel` - the critical points (per field and link, the sample with the smallest
+   surface clearance, within the field's influence distance), their forces (Eq. 12 and its
+   profiles; Eqs. 20, 21, 24 for the literal gantry field), the torques of Eq. (13) and the
+   weights of Eq. (15);
+3. the local-minimum test (:mod:`.window`) and :func:`start_escape` (Section 3);
+4. Eq. (14), the normalised step of Eqs. (16)-(17) with the slow-down near the goal, the joint
+   clamp, and the window update.
+
+The data are named layouts (:mod:`.layout`); the README's "Where the paper's formulas needed a
+decision" and apf_mj/planner.py's docstring explain every choice.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..fields.gantry import literal_force
+from . import njit
+from . import window as win
+from .clearance import sample_points
+from .geometry import distance, normal
+from .kinematics import add_point_torque, fk, flange_jacobian, mat2quat
+
+__all__ = ["apf_step", "attract", "repel", "start_escape"]
+
+MIN_CLEARANCE = 1e-3  # [m] apf_mj.fields.MIN_CLEARANCE: 1/|dX| is taken of at least this
+TIE = 1e-9  # [m] apf_mj.planner._TIE: samples this close to a link's nearest one are tied
+PROFILE_PAPER, PROFILE_CONTINUOUS, PROFILE_FIRAS = 0, 1, 2  # layout.PROFILES
+
+
+@njit
+def attract(p, pos, quat, jac, wrench, torque):
+    """Eqs. (8)-(11): the wrench [F; M] (6,) and its joint torque J^T [F; M] (n,).
+
+    Returns (position error [m], orientation error [rad]). Eq. (10) is used with the restoring
+    sign (apf_mj/rotations.py), the current quaternion flipped into the goal's hemisphere.
+    """
+    g, gq = p.goal_pos, p.goal_quat
+    dpx, dpy, dpz = g[0] - pos[0], g[1] - pos[1], g[2] - pos[2]
+    pos_err = math.sqrt(dpx * dpx + dpy * dpy + dpz * dpz)
+    c0, c1, c2, c3 = quat[0], quat[1], quat[2], quat[3]
+    if gq[0] * c0 + gq[1] * c1 + gq[2] * c2 + gq[3] * c3 < 0:
+        c0, c1, c2, c3 = -c0, -c1, -c2, -c3
+    ef, fx, fy, fz = gq[0], gq[1], gq[2], gq[3]
+    eo0 = c0 * fx - ef * c1 - (fy * c3 - fz * c2)
+    eo1 = c0 * fy - ef * c2 - (fz * c1 - fx * c3)
+    eo2 = c0 * fz - ef * c3 - (fx * c2 - fy * c1)
+    dot = abs(gq[0] * quat[0] + gq[1] * quat[1] + gq[2] * quat[2] + gq[3] * quat[3])
+    ng = math.sqrt(gq[0] ** 2 + gq[1] ** 2 + gq[2] ** 2 + gq[3] ** 2)
+    nq = math.sqrt(quat[0] ** 2 + quat[1] ** 2 + quat[2] ** 2 + quat[3] ** 2)
+    ang_err = 2.0 * math.acos(min(1.0, dot / (ng * nq)))
+    kp, ko = p.k_att_position, p.k_att_orientation
+    wrench[0], wrench[1], wrench[2] = kp * dpx, kp * dpy, kp * dpz  # Eq. (8)
+    wrench[3], wrench[4], wrench[5] = ko * eo0, ko * eo1, ko * eo2  # Eq. (9)
+    for j in range(jac.shape[1]):  # Eq. (11)
+        s = 0.0
+        for k in range(6):
+            s += jac[k, j] * wrench[k]
+        torque[j] = s
+    return pos_err, ang_err
+
+
+@njit
+def _field_force(fd, x, y, z, clear, radius, p, out):
+    """The force of field ``fd`` at a critical point, with the profile applied (Eq. 12)."""
+    gain = 1.0 if p.profile == PROFILE_FIRAS else p.k_rep
+    if fd.literal == 1:
+        literal_force(fd.prm, x, y, z, radius, gain, out)  # Eqs. (20), (21), (24)
+    else:
+        normal(fd.kind, fd.prm, x, y, z, out)  # away from the obstacle
+        mag = gain / max(clear, MIN_CLEARANCE)  # Eq. (12), sign corrected
+        out[0] *= mag
+        out[1] *= mag
+        out[2] *= mag
+    sc = 1.0
+    if p.profile == PROFILE_CONTINUOUS:  # vanishes at rho_0
+        sc = 1.0 - max(clear, 0.0) / fd.influence
+    elif p.profile == PROFILE_FIRAS:  # Khatib: eta (1/rho - 1/rho_0) / rho^2
+        rho = max(clear, MIN_CLEARANCE)
+        sc = p.k_firas * (1.0 / rho - 1.0 / fd.influence) / rho
+    out[0] *= sc
+    out[1] *= sc
+    out[2] *= sc
+
+
+@njit
+def repel(p, fields, samples, link_index, rot, org, pts, skip_forces, t_rep, alpha, f_rep):
+    """Critical points and their repulsion (Eqs. 12, 13, 15) at the sampled points ``pts``.
+
+    Adds into ``t_rep`` (n,) the torques, into ``alpha`` (n,) the Eq. (15) weights and into
+    ``f_rep`` (3,) the summed force; with ``skip_forces`` (at the goal) only counts. Returns
+    (number of critical points, smallest sampled clearance to an obstacle [m]).
+    """
+    m = samples.shape[0]
+    nlinks = link_index.shape[0]
+    width = link_index.shape[1]
+    clear = np.empty(m)
+    force = np.empty(3)
+    min_clear = np.inf
+    n_crit = 0
+    for f in range(fields.shape[0]):
+        fd = fields[f]
+        for i in range(m):
+            clear[i] = (
+                distance(fd.kind, fd.prm, pts[i, 0], pts[i, 1], pts[i, 2]) - samples[i].radius
+            )
+            if fd.obstacle == 1 and clear[i] < min_clear:
+                min_clear = clear[i]
+        for lk in range(nlinks):
+            if not (fd.links >> lk) & 1:
+                continue
+            low = np.inf
+            for w in range(width):
+                idx = link_index[lk, w]
+                if idx < m and clear[idx] < low:
+                    low = clear[idx]
+            best = np.inf
+            bi = -1
+            for w in range(width):  # the first sample within TIE of the minimum (as planner.py)
+                idx = link_index[lk, w]
+                if idx < m and clear[idx] <= low + TIE:
+                    best = clear[idx]
+                    bi = idx
+                    break
+            if bi < 0 or not best < fd.influence:
+                continue
+            n_crit += 1
+            if skip_forces:
+                continue
+            x, y, z = pts[bi, 0], pts[bi, 1], pts[bi, 2]
+            _field_force(fd, x, y, z, best, samples[bi].radius, p, force)
+            f_rep[0] += force[0]
+            f_rep[1] += force[1]
+            f_rep[2] += force[2]
+            add_point_torque(rot, org, lk, x, y, z, force, 1.0 / max(best, 1e-3), t_rep, alpha)
+    return n_crit, min_clear
+
+
+@njit
+def start_escape(st, f_att, f_rep, escape_steps):
+    """Section 3's escape force direction, perpendicular to F_att: the part of the summed
+    repulsive force perpendicular to it (away from the obstacle), or a horizontal perpendicular
+    when there is none; successive escapes cycle through +-that direction and +-F_att x it."""
+    na = max(math.sqrt(f_att[0] ** 2 + f_att[1] ** 2 + f_att[2] ** 2), 1e-12)
+    u = f_att / na
+    e1 = f_rep - (f_rep[0] * u[0] + f_rep[1] * u[1] + f_rep[2] * u[2]) * u
+    if math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2) < 1e-9:
+        ref = np.array([0.0, 0.0, 1.0]) if abs(u[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        e1 = np.array(
+            [
+                u[1] * ref[2] - u[2] * ref[1],
+                u[2] * ref[0] - u[0] * ref[2],
+                u[0] * ref[1] - u[1] * ref[0],
+            ]
+        )
+    e1 = e1 / math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
+    e2 = np.array(
+        [u[1] * e1[2] - u[2] * e1[1], u[2] * e1[0] - u[0] * e1[2], u[0] * e1[1] - u[1] * e1[0]]
+    )
+    k = st.escapes % 4
+    sign = 1.0 if k == 0 or k == 2 else -1.0
+    src = e1 if k < 2 else e2
+    for c in range(3):
+        st.escape_dir[c] = sign * src[c]
+    st.escape_left = escape_steps
+    st.escapes += 1
+
+
+@njit
+def apf_step(q, q_out, joints, capsules, samples, link_index, fields, params, state, window):
+    """One planner step from q (n,) into q_out (n,); ``state`` (a STATE record array) holds the
+    escape between steps and receives what this step saw. ``window`` is the local-minimum
+    detector's (meta, qs, steps, sums)."""
+    p = params[0]
+    st = state[0]
+    meta, qs, steps, sums = window
+    n = joints.shape[0]
+    rot = np.empty((n, 3, 3))
+    org = np.empty((n, 3))
+    fk(joints, q, rot, org)
+    quat = np.empty(4)
+    mat2quat(rot[n - 1], quat)
+    jac = np.empty((6, n))
+    flange_jacobian(rot, org, jac)
+    wrench = np.empty(6)
+    torque = np.empty(n)
+    pos_err, ang_err = attract(p, org[n - 1], quat, jac, wrench, torque)
+    pts = np.empty((samples.shape[0], 3))
+    sample_points(rot, org, capsules, samples, pts)
+    reached = pos_err <= p.position_tolerance and ang_err <= p.orientation_tolerance
+    t_rep = np.zeros(n)
+    alpha = np.zeros(n)
+    f_rep = np.zeros(3)
+    n_crit, min_clear = repel(
+        p, fields, samples, link_index, rot, org, pts, reached, t_rep, alpha, f_rep
+    )
+    st.position_error, st.orientation_error, st.min_clearance = pos_err, ang_err, min_clear
+    st.n_critical = n_crit
+    st.reached = 1 if reached else 0
+    st.local_minimum = st.escaping = st.escape_started = st.trapped = 0
+    for j in range(n):
+        q_out[j] = q[j]
+    if reached:  # q_{n+1} = q_n
+        return
+    # Eq. (14): T = T_att + fade * alpha_rep * T_rep (element-wise), alpha_att = 1
+    scale = min(1.0, max(pos_err / p.slow_down_distance, ang_err / p.slow_down_angle))
+    fade = 1.0
+    if p.fade_distance > 0 and p.fade_angle > 0:
+        fade = min(1.0, max(pos_err / p.fade_distance, ang_err / p.fade_angle)) ** 2
+    for j in range(n):
+        a = alpha[j] if p.paper_weights == 1 else 1.0
+        torque[j] = torque[j] + fade * a * t_rep[j]
+    # Section 3: the local-minimum test, then the escape force
+    if st.escape_left == 0 and win.trapped(meta, qs, steps, sums, p.minimum_threshold):
+        st.local_minimum = 1
+        st.local_minima += 1
+        if p.escape == 1 and st.escapes < p.max_escapes:
+            start_escape(st, wrench[:3], f_rep, p.escape_steps)
+            win.clear(meta, sums)
+            st.escape_started = 1
+        else:
+            st.trapped = 1
+    if st.escape_left > 0:
+        st.escaping = 1
+        mag = p.escape_gain * p.k_att_position * pos_err  # escape_gain |F_att|
+        fe0, fe1, fe2 = (mag * st.escape_dir[0], mag * st.escape_dir[1], mag * st.escape_dir[2])
+        for j in range(n):
+            torque[j] += jac[0, j] * fe0 + jac[1, j] * fe1 + jac[2, j] * fe2
+        st.escape_left -= 1
+        if st.escape_left == 0:
+            win.clear(meta, sums)
+    # Eqs. (16)-(17): dq = C s T / |T|, clamped to the joint ranges
+    norm = 0.0
+    for j in range(n):
+        norm += torque[j] * torque[j]
+    norm = math.sqrt(norm)
+    if norm > 1e-12 and st.trapped == 0:
+        for j in range(n):
+            v = q[j] + p.step_size * scale * torque[j] / norm
+            q_out[j] = min(max(v, joints[j].q_min), joints[j].q_max)
+    win.push(meta, qs, steps, sums, q_out)
