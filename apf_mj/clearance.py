@@ -51,7 +51,8 @@ class CapsuleSamples:
         counts = np.maximum(2, wanted.astype(int))
         self.kin = kin
         self.capsule = np.repeat(np.arange(len(counts)), counts)
-        self._t = np.concatenate([np.linspace(0.0, 1.0, n) for n in counts])[:, None]
+        self.t = np.concatenate([np.linspace(0.0, 1.0, n) for n in counts])
+        """Position of each sample along its capsule's axis, 0 (p0) to 1 (p1), shape (m,)."""
         self.radius = kin.capsule_radius[self.capsule]
         self.link = kin.capsule_link[self.capsule]
         self.half_spacing = 0.5 * lengths / (counts - 1)
@@ -69,7 +70,50 @@ class CapsuleSamples:
         """World positions [m] of the samples at the last ``kin.update``, shape (m, 3)."""
         segs = self.kin.capsule_segments()
         a = segs[self.capsule, 0]
-        return a + self._t * (segs[self.capsule, 1] - a)
+        return a + self.t[:, None] * (segs[self.capsule, 1] - a)
+
+
+class CompiledClearance:
+    """The monitor's sampled and exact clearances, compiled (:mod:`apf_mj.kernels.clearance`,
+    :func:`apf_mj.kernels.geometry.capsule_distance`): the same numbers as the numpy path."""
+
+    def __init__(self, kin: Kinematics, samples: CapsuleSamples, obstacles):
+        from .kernels.layout import pack_capsules, pack_field, pack_joints, pack_samples
+
+        robot = kin.robot
+        every = np.ones(robot.njoints, dtype=bool)
+        self._joints = pack_joints(robot, kin.model)
+        self._capsules = pack_capsules(kin)
+        self._samples = pack_samples(samples)
+        self._fields = np.array(
+            [
+                pack_field(o, literal=False, influence=1.0, links=every, counts=True)
+                for o in obstacles
+            ]
+        )
+        self._out = np.empty((len(robot.capsules), len(obstacles)))
+
+    def __call__(self, q) -> np.ndarray:
+        """Per capsule and obstacle, the smallest sampled clearance [m] at q: (ncap, nobs)."""
+        from .kernels.clearance import sampled_clearance
+
+        sampled_clearance(
+            self._joints,
+            self._capsules,
+            self._samples,
+            self._fields,
+            np.asarray(q, dtype=float),
+            self._out,
+        )
+        return self._out.copy()
+
+    def exact(self, p0, p1, radius: float, j: int) -> float:
+        """Exact clearance [m] of one capsule (world end points) to obstacle j."""
+        from .kernels.geometry import capsule_distance
+
+        f = self._fields[j]
+        a, b = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
+        return float(capsule_distance(f["kind"], f["prm"], a, b, float(radius)))
 
 
 class ClearanceMonitor:
@@ -88,15 +132,11 @@ class ClearanceMonitor:
         self.obstacles = tuple(obstacles)
         self.samples = CapsuleSamples(kin, spacing)
         self._fast = None
-        from .planners import fast_kernels_support
+        if self.obstacles:
+            from . import kernels
 
-        if self.obstacles and fast_kernels_support(kin.robot):
-            try:
-                from .fast_planner import SampledClearance
-
-                self._fast = SampledClearance(kin, self.samples, self.obstacles)
-            except (ImportError, TypeError):  # no numba, or an obstacle the kernel lacks
-                self._fast = None
+            if kernels.available():
+                self._fast = CompiledClearance(kin, self.samples, self.obstacles)
         self.reset()
 
     def reset(self) -> None:

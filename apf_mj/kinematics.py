@@ -113,6 +113,20 @@ class Kinematics:
         half = self._cap_half[:, None] * axis
         return np.stack([centre - half, centre + half], axis=1)
 
+    def capsule_ends_local(self) -> np.ndarray:
+        """End points [m] of every capsule's axis in its link's DH frame, shape (ncapsules, 2,
+        3), in the order of :meth:`capsule_segments` (MuJoCo's geom axis, which may run
+        p1 -> p0 of the robot description's capsule)."""
+        m = self.model
+        g = self._cap_geom
+        rot = np.empty(9)
+        out = np.empty((len(g), 2, 3))
+        for i, gi in enumerate(g):
+            mujoco.mju_quat2Mat(rot, m.geom_quat[gi])
+            half = m.geom_size[gi, 1] * rot.reshape(3, 3)[:, 2]
+            out[i, 0], out[i, 1] = m.geom_pos[gi] - half, m.geom_pos[gi] + half
+        return out
+
     # ---- Jacobians ---------------------------------------------------------------------------
     def linear_jacobians(self, points, links) -> np.ndarray:
         """Linear point Jacobians J_v of Eq. (7) for many points at once.

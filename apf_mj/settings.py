@@ -127,7 +127,7 @@ class PlannerSettings:
     escape_steps: int = 60  # [steps] how long the escape force acts once triggered
     escape_gain: float = 1.0  # escape force magnitude relative to |F_att|
     max_escapes: int = 10
-    # mink baseline: FrameTask gains and the collision-avoidance limit (see mink_planner.py)
+    # mink baseline: FrameTask gains and the collision-avoidance limit (see apf_mj/planners/mink.py)
     mink_position_cost: float = 1.0
     mink_orientation_cost: float = 0.5
     mink_min_distance: float = 0.01  # [m] minimum_distance_from_collisions

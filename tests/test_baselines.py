@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from apf_mj.episode import run_episode
-from apf_mj.planner import APFPlanner
 from apf_mj.planners import make_planner
+from apf_mj.planners.apf import APFPlanner
 from apf_mj.scenario import load_scenario
 
 from .conftest import TABLE2_START

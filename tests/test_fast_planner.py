@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from apf_mj.episode import run_episode
-from apf_mj.fast_planner import FastAPFPlanner
-from apf_mj.planner import APFPlanner
+from apf_mj.planners.apf import APFPlanner
+from apf_mj.planners.compiled import FastAPFPlanner
 from apf_mj.scenario import load_scenario
 from apf_mj.scene import build_scene
 
@@ -21,6 +21,26 @@ CASES = [
     ("paper_gantry", {"planner.gantry_field": "literal"}, 0),
     ("paper_table4", {}, 6),
     ("paper_table4", PAPER_PROFILE, 5),
+    ("paper_box", {}, 0),
+    ("ur3_sphere", {}, 0),
+    ("ur10_gantry", {}, 0),
+]
+# Every planner setting that changes what the step computes, on each robot and obstacle kind.
+FLAGS = [
+    {"planner.escape": False},
+    {"planner.paper_weights": False},
+    {"planner.repulsion_profile": "paper"},
+    {"planner.repulsion_profile": "firas", "planner.k_rep": 1.0},
+    {"planner.avoid_floor": False},
+    {"planner.repulsion_fade_distance": 0.0},
+    {"planner.gantry_field": "literal"},
+    {"planner.minimum_horizon": 10, "planner.minimum_threshold": 0.5, "planner.escape_steps": 5},
+    {"planner.sample_spacing": 0.05, "planner.influence_distance": 0.2},
+]
+CASES += [
+    (name, {"planner.max_steps": 600, **flags}, 0)
+    for name in ("paper_box", "ur3_sphere", "ur10_gantry")
+    for flags in FLAGS
 ]
 
 

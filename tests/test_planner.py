@@ -9,7 +9,7 @@ import pytest
 from apf_mj.attraction import attraction
 from apf_mj.episode import run_episode
 from apf_mj.kinematics import Kinematics
-from apf_mj.planner import APFPlanner
+from apf_mj.planners.apf import APFPlanner
 from apf_mj.scenario import load_scenario
 
 from .conftest import TABLE3_GOAL
@@ -147,13 +147,13 @@ def test_local_minimum_detector_ignores_steady_motion(gantry_scene):
     sc = load_scenario("paper_gantry")
     p = APFPlanner(gantry_scene.model, sc.obstacles, sc.goal, replace(sc.planner))
     for q in np.linspace(0, 1, 60)[:, None] * np.ones(6):
-        p._window.push(q)
-    assert not p._trapped()
-    p._window.clear()
+        p.detector.push(q)
+    assert not p.detector.trapped()
+    p.detector.clear()
     for k in range(60):
-        p._window.push(0.5 * 0.9**k * np.ones(6))
-    assert not p._trapped()
-    p._window.clear()
+        p.detector.push(0.5 * 0.9**k * np.ones(6))
+    assert not p.detector.trapped()
+    p.detector.clear()
     for k in range(60):
-        p._window.push(np.full(6, 0.01 * (k % 2)))
-    assert p._trapped()
+        p.detector.push(np.full(6, 0.01 * (k % 2)))
+    assert p.detector.trapped()

@@ -2,7 +2,7 @@
 
 A kernel receives a handful of arrays whose records have named fields (``params.k_rep``,
 ``joints[j].q_min``, ``fields[f].influence``), so the data flow reads like the numpy planner's.
-Each layout is built once per planner (:mod:`apf_mj.fast_planner`) from the robot description,
+Each layout is built once per planner (:mod:`apf_mj.planners.compiled`) from the robot description,
 the obstacles and the settings; only ``q``, ``state`` and the detector's window change per step.
 """
 
@@ -132,12 +132,13 @@ def pack_joints(robot, model=None) -> np.ndarray:
     return out
 
 
-def pack_capsules(robot) -> np.ndarray:
-    """CAPSULE records of the robot's capsules, in their order."""
-    out = np.zeros(len(robot.capsules), CAPSULE)
-    for i, c in enumerate(robot.capsules):
-        out[i]["frame"] = c.link - 1
-        out[i]["p0"], out[i]["p1"] = c.p0, c.p1
+def pack_capsules(kin) -> np.ndarray:
+    """CAPSULE records of the robot's capsules (an apf_mj.kinematics.Kinematics), in their order
+    and with their axes as the numpy planner samples them (Kinematics.capsule_segments)."""
+    ends = kin.capsule_ends_local()
+    out = np.zeros(len(ends), CAPSULE)
+    out["frame"] = np.asarray(kin.capsule_link) - 1
+    out["p0"], out["p1"] = ends[:, 0], ends[:, 1]
     return out
 
 

@@ -52,39 +52,21 @@ Choices where the paper is silent or does not work as printed (also in the READM
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import mujoco
 import numpy as np
 
-from .attraction import attraction
-from .clearance import CapsuleSamples
-from .fields import MIN_CLEARANCE, make_field
-from .kinematics import Kinematics
-from .obstacles import Floor
-from .rotations import quat_angle
-from .scenario import Pose
-from .settings import PlannerSettings
+from ..attraction import attraction
+from ..clearance import CapsuleSamples
+from ..fields import MIN_CLEARANCE
+from ..kinematics import Kinematics
+from ..local_minimum import LocalMinimumDetector
+from ..rotations import quat_angle
+from ..settings import PlannerSettings
+from .base import StepInfo, field_table
 
-__all__ = ["APFPlanner", "StepInfo"]
+__all__ = ["APFPlanner"]
 
 _TIE = 1e-9  # [m] samples this close to a link's nearest one count as tied
-
-
-@dataclass
-class StepInfo:
-    """What one planner step saw and did."""
-
-    q: np.ndarray  # q_{n+1} [rad], shape (njoints,)
-    position_error: float  # [m], at q_n
-    orientation_error: float  # [rad], at q_n
-    reached: bool  # q_n is within both tolerances (q_{n+1} = q_n then)
-    n_critical: int
-    min_clearance: float  # smallest sampled surface clearance at q_n [m] (inf: no obstacle)
-    local_minimum: bool = False  # a local minimum was detected at this step
-    escaping: bool = False  # the escape force acted at this step
-    escape_started: bool = False  # ... and this step started a new escape
-    trapped: bool = False  # a local minimum that can no longer be escaped: the planner gives up
 
 
 class APFPlanner:
@@ -99,21 +81,16 @@ class APFPlanner:
         settings: planner settings.
     """
 
-    def __init__(self, model: mujoco.MjModel, obstacles, goal: Pose, settings: PlannerSettings):
+    def __init__(self, model: mujoco.MjModel, obstacles, goal, settings: PlannerSettings):
         self.settings = settings
         self.kin = Kinematics(model)
         self.robot = self.kin.robot
         n = self.robot.njoints
-        self.fields = [make_field(o, settings.gantry_field) for o in obstacles]
-        # Which links each field acts on: all, except that the floor does not act on link 1
-        # (the shoulder turns about the vertical axis and cannot move away from the floor).
-        self._field_links = [np.ones(n, dtype=bool) for _ in self.fields]
-        self._n_obstacles = len(self.fields)
-        self._influence = [settings.influence_distance] * len(self.fields)
-        if settings.avoid_floor:
-            self.fields.append(make_field(Floor()))
-            self._field_links.append(np.arange(1, n + 1) > 1)
-            self._influence.append(settings.floor_influence_distance)
+        table = field_table(obstacles, settings, n)
+        self.fields = [f.field for f in table]
+        self._field_links = [f.links for f in table]
+        self._counts = [f.counts for f in table]
+        self._influence = [f.influence for f in table]
         self.goal_pos = np.asarray(goal.position, dtype=float)
         self.goal_quat = np.asarray(goal.quat, dtype=float)
         jnt = [model.joint(name).id for name in self.robot.joint_names]
@@ -128,7 +105,9 @@ class APFPlanner:
     def reset(self, q0) -> None:
         """Start planning from q0 [rad], shape (njoints,)."""
         self.q = np.clip(np.asarray(q0, dtype=float), self.q_min, self.q_max)
-        self._window = _Window(self.settings.minimum_horizon, self.robot.njoints)
+        self.detector = LocalMinimumDetector(
+            self.settings.minimum_horizon, self.robot.njoints, self.settings.minimum_threshold
+        )
         self._escape_left = 0
         self._escape_dir = np.zeros(3)
         self.local_minima = 0
@@ -153,7 +132,7 @@ class APFPlanner:
         min_clear = np.inf
         for fi, field in enumerate(self.fields):
             clear = field.distance(pts) - smp.radius
-            if fi < self._n_obstacles:
+            if self._counts[fi]:
                 min_clear = min(min_clear, float(clear.min()))
             per_link = np.append(clear, np.inf)[smp.link_index]  # (njoints, width)
             # The first sample within _TIE of the link's minimum: samples along a capsule
@@ -241,7 +220,7 @@ class APFPlanner:
         local_min = False
         trapped = False
         started = False
-        if self._escape_left == 0 and self._trapped():
+        if self._escape_left == 0 and self.detector.trapped():
             local_min = True
             self.local_minima += 1
             if s.escape and self.escapes < s.max_escapes:
@@ -255,13 +234,13 @@ class APFPlanner:
             torque = torque + jac_flange[:3].T @ f_esc
             self._escape_left -= 1
             if self._escape_left == 0:
-                self._window.clear()
+                self.detector.clear()
 
         norm = float(np.linalg.norm(torque))
         if norm > 1e-12 and not trapped:
             dq = s.step_size * scale * torque / norm  # Eq. (16), scaled near the goal
             self.q = np.clip(self.q + dq, self.q_min, self.q_max)  # Eq. (17)
-        self._window.push(self.q)
+        self.detector.push(self.q)
         self.steps += 1
         return StepInfo(
             q=self.q.copy(),
@@ -296,16 +275,6 @@ class APFPlanner:
         return forces
 
     # -------------------------------------------------------------------------------------
-    def _trapped(self) -> bool:
-        w = self._window
-        if not w.full:
-            return False
-        mean_step = w.mean_step()
-        if mean_step < 1e-12:
-            return True  # not moving at all
-        straight = mean_step * w.size / np.sqrt(12.0)
-        return w.spread() < self.settings.minimum_threshold * straight
-
     def _start_escape(self, f_att: np.ndarray, f_rep: np.ndarray) -> None:
         u = f_att / max(np.linalg.norm(f_att), 1e-12)
         e1 = f_rep - (f_rep @ u) * u
@@ -318,57 +287,4 @@ class APFPlanner:
         self._escape_dir = (e1, -e1, e2, -e2)[k]
         self._escape_left = self.settings.escape_steps
         self.escapes += 1
-        self._window.clear()
-
-
-class _Window:
-    """The last ``size`` configurations, with running sums: O(1) spread and mean step per step."""
-
-    def __init__(self, size: int, njoints: int):
-        self.size = size
-        self.njoints = njoints
-        self._q = np.zeros((size, njoints))
-        self._steps = np.zeros(size)
-        self.clear()
-
-    def clear(self) -> None:
-        self._n = 0
-        self._i = 0
-        self._sum = np.zeros(self.njoints)
-        self._sumsq = np.zeros(self.njoints)
-        self._step_sum = 0.0
-        self._last = None
-
-    @property
-    def full(self) -> bool:
-        return self._n >= self.size
-
-    def push(self, q: np.ndarray) -> None:
-        i = self._i
-        step = 0.0 if self._last is None else float(np.sqrt(((q - self._last) ** 2).sum()))
-        if self.full:
-            old = self._q[i]
-            self._sum -= old
-            self._sumsq -= old * old
-            self._step_sum -= self._steps[i]
-        self._q[i] = q
-        self._steps[i] = step
-        self._sum += q
-        self._sumsq += q * q
-        self._step_sum += step
-        self._last = self._q[i]
-        self._i = (i + 1) % self.size
-        self._n += 1
-
-    def spread(self) -> float:
-        """|std(q)| over the window [rad]."""
-        n = min(self._n, self.size)
-        mean = self._sum / n
-        var = np.maximum(self._sumsq / n - mean * mean, 0.0)
-        return float(np.sqrt(var.sum()))
-
-    def mean_step(self) -> float:
-        """Mean joint-space step length over the window [rad] (the oldest step excluded)."""
-        n = min(self._n, self.size)
-        oldest = self._steps[self._i] if self.full else self._steps[0]
-        return (self._step_sum - oldest) / max(n - 1, 1)
+        self.detector.clear()

@@ -11,8 +11,8 @@ mink's collision bound is J_n v <= gain (d - d_min) / dt: a velocity bound, so o
 ``dt`` the distance may close by at most gain (d - d_min), whatever ``dt`` is. The suite checks
 that this holds at several dt before the baseline is trusted (tests/test_baselines.py).
 
-Local minima are detected with the APF planner's test (no escape: mink has none); the episode
-ends as ``local_minimum`` then.
+Local minima are detected with the APF planner's test (:mod:`apf_mj.local_minimum`; no escape:
+mink has none); the episode ends as ``local_minimum`` then.
 """
 
 from __future__ import annotations
@@ -20,10 +20,11 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from .errors import ApfMjError
-from .kinematics import Kinematics
-from .planner import StepInfo, _Window
-from .rotations import quat_angle
+from ..errors import ApfMjError
+from ..kinematics import Kinematics
+from ..local_minimum import LocalMinimumDetector
+from ..rotations import quat_angle
+from .base import StepInfo
 
 __all__ = ["MinkPlanner"]
 
@@ -83,7 +84,9 @@ class MinkPlanner:
         q = self.configuration.q.copy()
         q[self._adr] = self.q
         self.configuration.update(q)
-        self._window = _Window(self.settings.minimum_horizon, self.kin.njoints)
+        self.detector = LocalMinimumDetector(
+            self.settings.minimum_horizon, self.kin.njoints, self.settings.minimum_threshold
+        )
         self.local_minima = 0
         self.escapes = 0
         self.steps = 0
@@ -96,20 +99,16 @@ class MinkPlanner:
         reached = pos_err <= s.position_tolerance and ang_err <= s.orientation_tolerance
         trapped = local_min = False
         if not reached:
-            w = self._window
-            if w.full:
-                mean_step = w.mean_step()
-                straight = mean_step * w.size / np.sqrt(12.0)
-                if mean_step < 1e-12 or w.spread() < s.minimum_threshold * straight:
-                    local_min = trapped = True
-                    self.local_minima += 1
+            if self.detector.trapped():
+                local_min = trapped = True
+                self.local_minima += 1
             if not trapped:
                 v = self._mink.solve_ik(
                     self.configuration, [self.task], 1.0, "daqp", damping=1e-3, limits=self.limits
                 )
                 self.configuration.integrate_inplace(v, 1.0)
                 self.q = np.clip(self.configuration.q[self._adr], self.q_min, self.q_max)
-            self._window.push(self.q)
+            self.detector.push(self.q)
             self.steps += 1
         return StepInfo(
             q=self.q.copy(),

@@ -1,0 +1,101 @@
+"""The APF planner with its step compiled (numba): the algorithm of the numpy reference
+(:class:`apf_mj.planners.apf.APFPlanner`) in one call of :func:`apf_mj.kernels.step.apf_step`.
+
+The reference costs ~200 us a step, nearly all of it numpy's per-call overhead on arrays of 3 to
+80 elements; this one a few microseconds. It takes the same inputs and packs them once, at
+construction, into the kernels' named layouts (:mod:`apf_mj.kernels.layout`): the robot's DH
+table and ranges, its capsules and their samples, one record per repulsive field, the settings
+and the goal. Tests hold it to the reference: the same decisions and joints to 1e-12 rad from
+every state of the reference's trajectories, for every robot and setting.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from ..clearance import CapsuleSamples
+from ..kernels.layout import STATE, pack_capsules, pack_joints, pack_params, pack_samples
+from ..kernels.step import apf_step
+from ..kinematics import Kinematics
+from ..local_minimum import LocalMinimumDetector
+from ..settings import PlannerSettings
+from .base import StepInfo, field_table
+
+__all__ = ["FastAPFPlanner"]
+
+
+class FastAPFPlanner:
+    """The compiled APF planner (see the module docstring); a :class:`~apf_mj.planners.Planner`.
+
+    The first instance in a process compiles the kernels (about 10 s; numba caches them on disk
+    for later processes).
+    """
+
+    def __init__(self, model: mujoco.MjModel, obstacles, goal, settings: PlannerSettings):
+        self.settings = settings
+        kin = Kinematics(model)
+        self.robot = kin.robot
+        n = self.robot.njoints
+        samples = CapsuleSamples(kin, settings.sample_spacing)
+        self._joints = pack_joints(self.robot, model)
+        self._capsules = pack_capsules(kin)
+        self._samples = pack_samples(samples)
+        self._link_index = samples.link_index.astype(np.int64)
+        self._fields = np.array([f.packed() for f in field_table(obstacles, settings, n)])
+        self._params = pack_params(settings, goal)
+        self._state = np.zeros(1, STATE)
+        self._q_out = np.zeros(n)
+        self.detector = LocalMinimumDetector(
+            settings.minimum_horizon, n, settings.minimum_threshold
+        )
+        self.q = np.zeros(n)
+        self.reset(np.zeros(n))
+
+    def reset(self, q0) -> None:
+        """Start planning from q0 [rad], shape (n,), clamped to the joint ranges."""
+        j = self._joints
+        self.q = np.clip(np.asarray(q0, dtype=float), j["q_min"], j["q_max"])
+        self._state[:] = 0
+        self.detector.clear()
+        self.steps = 0
+
+    @property
+    def local_minima(self) -> int:
+        return int(self._state[0]["local_minima"])
+
+    @property
+    def escapes(self) -> int:
+        return int(self._state[0]["escapes"])
+
+    def step(self) -> StepInfo:
+        """One planner step from the current q; advances it and returns what happened."""
+        apf_step(
+            self.q,
+            self._q_out,
+            self._joints,
+            self._capsules,
+            self._samples,
+            self._link_index,
+            self._fields,
+            self._params,
+            self._state,
+            self.detector.arrays,
+        )
+        st = self._state[0]
+        reached = bool(st["reached"])
+        if not reached:
+            self.q = self._q_out.copy()
+            self.steps += 1
+        return StepInfo(
+            q=self.q.copy(),
+            position_error=float(st["position_error"]),
+            orientation_error=float(st["orientation_error"]),
+            reached=reached,
+            n_critical=int(st["n_critical"]),
+            min_clearance=float(st["min_clearance"]),
+            local_minimum=bool(st["local_minimum"]),
+            escaping=bool(st["escaping"]),
+            escape_started=bool(st["escape_started"]),
+            trapped=bool(st["trapped"]),
+        )
