@@ -11,96 +11,22 @@ from .errors import ApfMjError
 
 __all__ = ["main"]
 
-PAPER_SCENARIOS = ("paper_sphere", "paper_gantry")
-
-
-def _scene_summary(path: str) -> str:
-    import mujoco
-    import numpy as np
-
-    from .clearance import min_clearance
-    from .kinematics import Kinematics
-    from .rotations import matrix_to_euler_zyx
-    from .scenario import load_scenario
-    from .scene import build_scene
-
-    scenario = load_scenario(path)
-    scene = build_scene(scenario)
-    m = scene.model
-    kin = Kinematics(m)
-    lines = [f"scenario {scenario.name}: {scenario.description}".rstrip(": ")]
-    lines.append(
-        f"  model: {m.nbody} bodies, {m.njnt} joints, {m.ngeom} geoms, {m.nmesh} meshes, "
-        f"{m.nu} actuators, {m.nsensor} sensors, timestep {m.opt.timestep} s"
-    )
-    for i, o in enumerate(scenario.obstacles):
-        lines.append(f"  obstacle_{i}: {o!r}")
-    starts = scenario.start_configurations()
-    data = mujoco.MjData(m)
-    for k, q in enumerate(starts):
-        kin.update(q)
-        pos, eul = kin.flange_pos(), matrix_to_euler_zyx(kin.flange_mat())
-        clear, cap, _ = min_clearance(kin, scenario.obstacles)
-        data.qpos[kin.joint_qpos_adr] = q
-        mujoco.mj_forward(m, data)
-        lines.append(
-            f"  start[{k}] q = {np.round(q, 4).tolist()} -> flange {np.round(pos, 4).tolist()} m, "
-            f"ZYX {np.round(eul, 3).tolist()} rad; clearance {clear:.3f} m ({cap}); "
-            f"contacts {scene.obstacle_contacts(data)}"
-        )
-    goal = scenario.goal
-    lines.append(
-        f"  goal flange {np.round(goal.position, 4).tolist()} m, "
-        f"ZYX {np.round(goal.euler_zyx(), 3).tolist()} rad"
-    )
-    if scenario.goal_q is not None:
-        kin.update(scenario.goal_q)
-        clear, cap, _ = min_clearance(kin, scenario.obstacles)
-        lines.append(
-            f"  goal q = {np.round(scenario.goal_q, 4).tolist()}: clearance {clear:.3f} m ({cap})"
-        )
-    return "\n".join(lines)
-
-
-def _writing(path):
-    """A context in which an OSError becomes ``cannot write PATH: REASON`` (exit code 2)."""
-    import contextlib
-
-    from .errors import cannot_write
-
-    @contextlib.contextmanager
-    def ctx():
-        try:
-            yield
-        except OSError as exc:
-            raise cannot_write(path, exc) from None
-
-    return ctx()
-
-
-def _child(folder: Path, filename: str) -> Path:
-    """``folder / filename``, checked to stay in ``folder`` (filename comes from a scenario)."""
-    from .errors import ApfMjError
-
-    out = folder / filename
-    if Path(filename).name != filename or filename in ("", ".", "..") or out.parent != folder:
-        raise ApfMjError(f"{filename!r} is not a plain file name: it would leave {folder}")
-    return out
-
 
 def _cmd_scene(args) -> int:
-    from .errors import check_writable
+    from .errors import check_writable, writing
 
     out = Path(args.xml) if args.xml else None
     if out is not None:
         check_writable(out)  # before the work
-    print(_scene_summary(args.scenario))
+    from .runs import scene_summary
+
+    print(scene_summary(args.scenario))
     if out is not None:
         from .scenario import load_scenario
         from .scene import build_scene
 
         xml = build_scene(load_scenario(args.scenario)).to_xml()
-        with _writing(out):
+        with writing(out):
             out.write_text(xml)
         print(f"wrote {out}")
     return 0
@@ -177,94 +103,73 @@ def _video_settings(args):
         raise ApfMjError(f"video options: {exc}") from None
 
 
-def _numbered(path: Path, index: int, many: bool) -> Path:
-    return path.with_name(f"{path.stem}_start{index}{path.suffix}") if many else path
-
-
-def _run_scenario(path, args) -> list:
+def _printer(args, settings=None):
+    """The callbacks of :func:`apf_mj.runs.run_scenario` that print what the command prints: a
+    summary (or a JSON line) per episode, then its video and plots lines."""
     import json
 
-    from .episode import run_episode
-    from .scenario import load_scenario
-    from .scene import build_scene
+    def on_result(run) -> None:
+        r = run.result
+        print(json.dumps(r.to_dict()) if args.json else format_result(r), flush=True)
 
-    scenario = load_scenario(path, _parse_overrides(getattr(args, "set", None)))
-    starts = scenario.start_configurations()
-    indices = range(len(starts)) if args.start is None else [args.start]
-    if args.start is not None and not 0 <= args.start < len(starts):
-        from .errors import ScenarioError
+    def on_output(run, what: str) -> None:
+        if args.json:
+            return
+        if what == "video":
+            stats = run.video_stats
+            print(
+                f"  video {run.video}: {stats.frames} frames {settings.width}x{settings.height} "
+                f"in {stats.seconds:.1f} s ({stats.fps:.1f} frames/s rendered)"
+            )
+        else:
+            print("  plots " + ", ".join(str(p) for p in run.plots))
 
-        raise ScenarioError(path, "--start", f"an index below {len(starts)}", args.start)
-    from .errors import check_writable
+    return {"on_result": on_result, "on_output": on_output}
 
-    video = getattr(args, "video", None)
-    plots = getattr(args, "plots", None)
-    settings = _video_settings(args) if video else None
-    trajectory = getattr(args, "trajectory", None)
-    many = len(indices) > 1
-    # Every output can be written (folders made) before any episode runs.
-    if trajectory:
-        check_writable(trajectory)
-    if video:
-        check_writable(_numbered(Path(video), indices[0], many))
-    if plots:
-        check_writable(_child(Path(plots), f"{scenario.name}_joints.png"))
-    scene = build_scene(scenario)
-    results = []
-    for n, i in enumerate(indices):
-        result, traj = run_episode(
-            scenario,
-            starts[i],
-            start_index=i,
-            mode="kinematic" if args.kinematic else "physics",
-            scene=scene,
-            record=bool(trajectory or video or plots),
-        )
-        results.append(result)
-        if trajectory:
-            with _writing(trajectory):
-                traj.write_csv(trajectory, episode=i, append=n > 0)
-        print(json.dumps(result.to_dict()) if args.json else format_result(result), flush=True)
-        if video:
-            from .render import write_video
 
-            out = _numbered(Path(video), i, many)
-            stats = write_video(out, scene, traj, settings, result=result, progress=not args.json)
-            if not args.json:
-                print(
-                    f"  video {out}: {stats.frames} frames {settings.width}x{settings.height} "
-                    f"in {stats.seconds:.1f} s ({stats.fps:.1f} frames/s rendered)"
-                )
-        if plots or video:
-            from .plots import plot_episode
-
-            out_dir = Path(plots) if plots else Path(video).parent
-            stem = _numbered(
-                Path(video).with_suffix("") if video else _child(out_dir, scenario.name), i, many
-            ).name
-            with _writing(out_dir):
-                written = plot_episode(traj, result, scenario, out_dir, stem)
-            if not args.json:
-                print("  plots " + ", ".join(str(p) for p in written))
-    return results
+def _mode(args) -> str:
+    return "kinematic" if args.kinematic else "physics"
 
 
 def _cmd_run(args) -> int:
-    results = _run_scenario(args.scenario, args)
+    from .runs import run_scenario
+
+    overrides = _parse_overrides(args.set)
+    settings = _video_settings(args) if args.video else None
+    runs = run_scenario(
+        args.scenario,
+        overrides=overrides,
+        start=args.start,
+        mode=_mode(args),
+        trajectory=args.trajectory,
+        video=args.video,
+        plots=args.plots,
+        video_settings=settings,
+        progress=not args.json,
+        **_printer(args, settings),
+    )
     if args.trajectory and not args.json:
         print(f"wrote {args.trajectory}")
-    return 0 if all(r.success for r in results) else 1
+    return 0 if all(r.success for r in runs) else 1
 
 
 def _cmd_render(args) -> int:
-    from .scenario import load_scenario
+    from .runs import render_scenario
 
-    if not args.video:
-        name = load_scenario(args.scenario, _parse_overrides(args.set)).name
-        args.video = str(_child(Path(args.out), f"{name}.mp4"))
-    args.json, args.trajectory, args.plots = False, None, None
-    results = _run_scenario(args.scenario, args)
-    return 0 if all(r.success for r in results) else 1
+    overrides = _parse_overrides(args.set)
+    args.json = False
+    settings = _video_settings(args)
+    runs = render_scenario(
+        args.scenario,
+        out=args.out,
+        video=args.video,
+        overrides=overrides,
+        start=args.start,
+        mode=_mode(args),
+        video_settings=settings,
+        **_printer(args, settings),
+    )
+    return 0 if all(r.success for r in runs) else 1
 
 
 def _cmd_view(args) -> int:
@@ -303,7 +208,7 @@ def _log_to_stderr() -> None:
 
 def _cmd_sweep(args) -> int:
     from .report import write_report
-    from .sweep import SweepTerminated, load_sweep, read_rows, replay, run_sweep
+    from .sweep import SweepTerminated, run_sweep
 
     _log_to_stderr()
     try:
@@ -334,22 +239,12 @@ def _cmd_sweep(args) -> int:
     _print_summary(summary)
     print(f"report: {Path(args.out) / 'report.md'}")
     if args.video_failures:
-        from .render import VideoSettings, write_video
+        from .runs import sweep_failure_videos
 
-        sweep = load_sweep(args.sweep)
-        failed = [
-            r
-            for r in read_rows(Path(args.out) / "episodes.csv")
-            if r["outcome"]
-            not in ("reached", "start_in_collision", "goal_in_collision", "unreachable", "error")
-        ]
-        failed.sort(key=lambda r: (int(r["episode"]), int(r["variant"]), int(r["start_index"])))
-        for r in failed[: args.video_failures]:
-            e, v, k = int(r["episode"]), int(r["variant"]), int(r["start_index"])
-            scene, _, result, traj = replay(sweep.path, e, v, k)
-            path = Path(args.out) / "videos" / f"episode{e}_variant{v}_start{k}.mp4"
-            stats = write_video(path, scene, traj, VideoSettings(), result=result, progress=False)
-            print(f"  {path}: {result.outcome}, {stats.frames} frames")
+        def on_output(run, what: str) -> None:
+            print(f"  {run.video}: {run.result.outcome}, {run.video_stats.frames} frames")
+
+        sweep_failure_videos(args.out, args.sweep, args.video_failures, on_output=on_output)
     return 0
 
 
@@ -386,15 +281,11 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    from .scenario import SCENARIO_DIR
+    from .runs import demo
 
-    ok = True
-    for name in PAPER_SCENARIOS:
-        path = str(SCENARIO_DIR / f"{name}.toml")
-        print(_scene_summary(path))
-        args.start, args.json, args.kinematic, args.trajectory = None, False, False, None
-        args.video, args.plots, args.set = str(Path(args.out) / f"{name}.mp4"), None, None
-        ok &= all(r.success for r in _run_scenario(path, args))
+    args.json = False
+    settings = _video_settings(args)
+    ok = demo(args.out, settings, on_summary=print, **_printer(args, settings))
     return 0 if ok else 1
 
 
@@ -460,6 +351,7 @@ def _add_video_options(s) -> None:
 
 
 def _cmd_model(args) -> int:
+    from .errors import writing
     from .robot import write_model
     from .robots import ROBOTS, UR5
 
@@ -469,7 +361,7 @@ def _cmd_model(args) -> int:
         robots = [ROBOTS[args.robot]] if args.robot else list(ROBOTS.values())
     for robot in robots:
         out = Path(args.out) if args.out else robot.model_path
-        with _writing(out):
+        with writing(out):
             print(f"wrote {write_model(robot, out)}")
     return 0
 

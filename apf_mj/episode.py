@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 import mujoco
 import numpy as np
@@ -32,7 +32,7 @@ from .rotations import quat_angle
 from .scenario import Scenario
 from .scene import Scene, build_scene
 
-__all__ = ["OUTCOMES", "EpisodeResult", "Trajectory", "run_episode", "MODES"]
+__all__ = ["OUTCOMES", "EpisodeResult", "Trajectory", "run_episode", "MODES", "STEP_TIME_KEYS"]
 
 OUTCOMES = (
     "reached",
@@ -45,6 +45,8 @@ OUTCOMES = (
     "unreachable",
 )
 MODES = ("physics", "kinematic")
+#: The statistics of one planner step in :attr:`EpisodeResult.planner_step_us` [us].
+STEP_TIME_KEYS = ("p50", "p98", "mean", "max")
 #: [rad/s] a joint faster than this means the physics blew up (a UR5 joint does about 3 rad/s).
 MAX_JOINT_SPEED = 100.0
 #: [rad] a measured joint this far from the planner's target has diverged.
@@ -134,10 +136,10 @@ class EpisodeResult:
     local_minima: int
     escapes: int
     path_length: float  # [m] of the measured flange
-    planner_step_us: dict  # {"p50", "p98", "mean", "max"} [us]
+    planner_step_us: dict = field(metadata={"keys": STEP_TIME_KEYS})  # [us] of one step
     wall_time: float  # [s]
-    start_q: list
-    final_q: list
+    start_q: list = field(metadata={"per_joint": True})
+    final_q: list = field(metadata={"per_joint": True})
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -149,6 +151,39 @@ class EpisodeResult:
     @property
     def success(self) -> bool:
         return self.outcome == "reached"
+
+    @classmethod
+    def flat_columns(cls, njoints: int, exclude=()) -> list[str]:
+        """The fields as flat columns, in field order (a sweep's CSV columns): a dict field NAME
+        as NAME_KEY for each key its metadata declares (``planner_step_us_p50``...), a per-joint
+        list NAME as NAME1..NAMEn for ``njoints`` joints, any other field as its name."""
+        cols: list[str] = []
+        for f in fields(cls):
+            if f.name in exclude:
+                continue
+            if "keys" in f.metadata:
+                cols += [f"{f.name}_{k}" for k in f.metadata["keys"]]
+            elif f.metadata.get("per_joint"):
+                cols += [f"{f.name}{j}" for j in range(1, njoints + 1)]
+            else:
+                cols.append(f.name)
+        return cols
+
+    def flat(self, exclude=()) -> dict:
+        """This result as one flat row in :meth:`flat_columns`' names (:meth:`to_dict`'s values)."""
+        d = self.to_dict()
+        out: dict = {}
+        for f in fields(self):
+            if f.name in exclude:
+                continue
+            v = d[f.name]
+            if "keys" in f.metadata:
+                out.update({f"{f.name}_{k}": v.get(k) for k in f.metadata["keys"]})
+            elif f.metadata.get("per_joint"):
+                out.update({f"{f.name}{j}": x for j, x in enumerate(v, 1)})
+            else:
+                out[f.name] = v
+        return out
 
 
 def _timing(samples_ns: list) -> dict:

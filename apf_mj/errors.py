@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
-__all__ = ["ApfMjError", "ScenarioError", "cannot_write", "check_writable"]
+__all__ = ["ApfMjError", "ScenarioError", "cannot_write", "check_writable", "writing"]
 
 _MAX_GOT = 200  # [characters] of the offending value shown in a message
 
@@ -71,5 +72,14 @@ def check_writable(path, cls: type[ApfMjError] = ApfMjError) -> None:
             pass
         if not existed:
             path.unlink()
+    except OSError as exc:
+        raise cannot_write(path, exc, cls) from None
+
+
+@contextlib.contextmanager
+def writing(path, cls: type[ApfMjError] = ApfMjError):
+    """A context in which an OSError becomes ``cannot write PATH: REASON`` (``cls``)."""
+    try:
+        yield
     except OSError as exc:
         raise cannot_write(path, exc, cls) from None

@@ -21,7 +21,7 @@ import numpy as np
 
 from .episode import OUTCOMES
 from .errors import ApfMjError
-from .results import scan
+from .sweep.results import scan
 
 __all__ = ["wilson_interval", "summarize", "write_report"]
 

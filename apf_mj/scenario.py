@@ -40,8 +40,9 @@ import numpy as np
 from .errors import ScenarioError
 from .obstacles import KINDS, Obstacle, Param
 from .obstacles.base import MAX_COORDINATE
+from .pose import Pose
 from .robots import ROBOTS, UR5, Robot, get_robot
-from .rotations import euler_zyx_to_matrix, matrix_to_euler_zyx, matrix_to_quat
+from .rotations import euler_zyx_to_matrix, matrix_to_quat
 from .settings import PlannerSettings, SimulationSettings, episode_budget_fault
 
 if sys.version_info >= (3, 11):
@@ -80,34 +81,6 @@ MAX_OBSTACLES = 100
 MAX_STARTS = 1000
 #: Largest |euler angle| [rad] of a pose: two turns either way.
 MAX_EULER = 4 * math.pi
-
-
-@dataclass(frozen=True)
-class Pose:
-    """A flange pose: position [m], shape (3,), and unit quaternion (w, x, y, z)."""
-
-    position: tuple[float, float, float]
-    quat: tuple[float, float, float, float]
-
-    @classmethod
-    def from_matrix(cls, t: np.ndarray) -> Pose:
-        t = np.asarray(t, dtype=float)
-        return cls(
-            tuple(float(x) for x in t[:3, 3]), tuple(float(x) for x in matrix_to_quat(t[:3, :3]))
-        )
-
-    def matrix(self) -> np.ndarray:
-        """The pose as a 4x4 homogeneous matrix."""
-        from .rotations import quat_to_matrix
-
-        t = np.eye(4)
-        t[:3, :3] = quat_to_matrix(self.quat)
-        t[:3, 3] = self.position
-        return t
-
-    def euler_zyx(self) -> np.ndarray:
-        """(yaw, pitch, roll) [rad], the paper's tables' convention."""
-        return matrix_to_euler_zyx(self.matrix()[:3, :3])
 
 
 @dataclass(frozen=True)

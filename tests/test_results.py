@@ -21,8 +21,8 @@ import pytest
 
 from apf_mj.errors import ApfMjError
 from apf_mj.report import summarize, write_report
-from apf_mj.results import CSV_NAME, ResultsFolder, clean_cell, format_rows, scan
 from apf_mj.sweep import TIMING_COLUMNS, load_sweep, run_sweep
+from apf_mj.sweep.results import CSV_NAME, ResultsFolder, clean_cell, format_rows, scan
 
 from .test_sweep import SWEEP
 
@@ -205,7 +205,7 @@ def test_a_second_sweep_on_the_same_folder_is_refused(ref, tmp_path):
 
 
 def test_worker_death_rows_have_their_label_and_are_run_again(ref, tmp_path, monkeypatch):
-    import apf_mj.sweep as sweep_mod
+    import apf_mj.sweep.backends as sweep_mod  # where the backends look run_task up
 
     from .test_sweep import _dying_run_task
 
@@ -371,8 +371,7 @@ def test_tasks_are_generated_lazily(tmp_path, monkeypatch):
     """--episodes 1e9 starts at once and in little memory: stop it after a few tasks."""
     import tracemalloc
 
-    from apf_mj import results
-    from apf_mj.sweep import SweepTerminated
+    from apf_mj.sweep import SweepTerminated, results
 
     sweep = tmp_path / "t.toml"
     sweep.write_text(SWEEP)

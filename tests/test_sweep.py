@@ -283,7 +283,7 @@ def test_report_files(tmp_path, sweep_file):
 def test_a_dying_worker_loses_only_its_own_task(tmp_path, sweep_file, monkeypatch):
     """A worker process that dies (os._exit) on problem 2: the pool is rebuilt, the other tasks
     finish, and only problem 2's tasks end as error rows."""
-    import apf_mj.sweep as sweep_mod
+    import apf_mj.sweep.backends as sweep_mod  # where the backends look run_task up
 
     monkeypatch.setattr(sweep_mod, "run_task", _dying_run_task)
     run_sweep(sweep_file, tmp_path / "d", workers=2, progress=False)

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import ApfMjError
+from ..errors import ApfMjError
 
 __all__ = [
     "FORMAT",

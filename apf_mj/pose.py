@@ -1,0 +1,37 @@
+"""A flange pose: a position and a unit quaternion, as scenario files and sweeps give them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .rotations import matrix_to_euler_zyx, matrix_to_quat, quat_to_matrix
+
+__all__ = ["Pose"]
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A flange pose: position [m], shape (3,), and unit quaternion (w, x, y, z)."""
+
+    position: tuple[float, float, float]
+    quat: tuple[float, float, float, float]
+
+    @classmethod
+    def from_matrix(cls, t: np.ndarray) -> Pose:
+        t = np.asarray(t, dtype=float)
+        return cls(
+            tuple(float(x) for x in t[:3, 3]), tuple(float(x) for x in matrix_to_quat(t[:3, :3]))
+        )
+
+    def matrix(self) -> np.ndarray:
+        """The pose as a 4x4 homogeneous matrix."""
+        t = np.eye(4)
+        t[:3, :3] = quat_to_matrix(self.quat)
+        t[:3, 3] = self.position
+        return t
+
+    def euler_zyx(self) -> np.ndarray:
+        """(yaw, pitch, roll) [rad], the paper's tables' convention."""
+        return matrix_to_euler_zyx(self.matrix()[:3, :3])

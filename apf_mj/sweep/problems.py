@@ -1,0 +1,155 @@
+"""A sweep's problems: problem ``i`` is drawn from ``numpy.random.default_rng([seed, i])`` alone
+(the start, the goal and the ranged obstacle parameters, in a fixed order), re-drawn while its
+start or every goal configuration touches an obstacle or the floor (``reject_collisions``), so a
+sweep gives the same problems whatever the worker count or the backend."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from ..pose import Pose
+from ..scenario import Scenario, Start
+from .file import ObstacleRanges, Sweep, _drawn, _with_params
+
+__all__ = ["problem"]
+
+_MAX_TRIES = 200  # rejection-sampling draws per problem
+
+
+class _Checker:
+    """Collision checks of configurations against obstacles and the floor (analytic), and the
+    inverse kinematics, of the base scenario's robot."""
+
+    def __init__(self, sweep: Sweep):
+        from ..ik import ik_all
+        from ..kinematics import Kinematics
+        from ..robot import robot_spec
+
+        self.robot = sweep.base.robot_description
+        self.kin = Kinematics(robot_spec(self.robot).compile(), self.robot)
+        self._ik_all = ik_all
+
+    def ik(self, pose) -> np.ndarray:
+        """Every IK solution of a flange pose (k, njoints)."""
+        return self._ik_all(pose, self.robot)
+
+    def free(self, q, obstacles) -> bool:
+        from ..clearance import min_clearance
+
+        self.kin.update(q)
+        segs = self.kin.capsule_segments()
+        radius = self.kin.capsule_radius
+        beyond = self.kin.capsule_link > 1  # links beyond the shoulder
+        floor = np.min(segs[beyond, :, 2].min(axis=1) - radius[beyond])
+        if floor <= 0.0:
+            return False
+        return not obstacles or min_clearance(self.kin, obstacles)[0] > 0.0
+
+    def flange(self, q) -> np.ndarray:
+        self.kin.update(q)
+        return self.kin.flange_pos()
+
+
+def _pose(position, euler) -> Pose:
+    from ..rotations import euler_zyx_to_matrix
+
+    t = np.eye(4)
+    t[:3, :3] = euler_zyx_to_matrix(*euler)
+    t[:3, 3] = position
+    return Pose.from_matrix(t)
+
+
+def problem(sweep: Sweep, i: int, checker: _Checker | None = None) -> tuple[Scenario, dict]:
+    """Problem ``i`` of the sweep: its scenario and its drawn parameters (for the CSV)."""
+    checker = checker or _Checker(sweep)
+    rng = np.random.default_rng([sweep.seed, i])
+    base = sweep.base
+    tries = 0
+    while True:
+        tries += 1
+        sc = base
+        if sweep.goal_position is not None:
+            goal = _pose(sweep.goal_position.draw(rng), sweep.goal_euler.draw(rng))
+            sc = replace(sc, goal=goal, goal_q=None)
+        if sweep.start_q is not None:
+            sc = replace(sc, start=Start(q=tuple(float(x) for x in sweep.start_q.draw(rng))))
+        elif sweep.start_position is not None:
+            pose = _pose(sweep.start_position.draw(rng), sweep.start_euler.draw(rng))
+            sc = replace(sc, start=Start(pose=pose, ik="all"))
+        obstacles = list(sc.obstacles)
+        for o in sweep.obstacles:
+            obstacles[o.index] = _draw_obstacle(o, obstacles[o.index], sc, checker, rng)
+        sc = replace(sc, obstacles=tuple(obstacles))
+        ok, why = _valid(sc, checker, checker.ik)
+        if ok or not sweep.reject_collisions or tries >= _MAX_TRIES:
+            break
+    params = _params(sc)
+    params["draws"] = tries
+    params["problem_note"] = "" if ok else why
+    return sc, params
+
+
+def _draw_obstacle(o: ObstacleRanges, current, sc: Scenario, checker, rng):
+    """Draw the ranged parameters of ``current`` in its kind's PARAMS order (the between
+    placement in its parameter's place), so problems depend on (seed, i) alone."""
+    kind = type(current)
+    ranges = dict(o.ranges)
+    kw: dict[str, Any] = {}
+    for p in kind.PARAMS:
+        if p.name == kind.SWEEP_BETWEEN and o.between is not None:
+            start = (
+                checker.flange(sc.start_configurations()[0])
+                if sc.start.q
+                else np.asarray(sc.start.pose.position)
+            )
+            goal = np.asarray(sc.goal.position)
+            t = float(o.between.draw(rng)[0])
+            c = start + t * (goal - start) + rng.uniform(-o.offset, o.offset, 3)
+            kw[p.name] = _drawn(p, c)
+        elif p.name in ranges:
+            kw[p.name] = _drawn(p, ranges[p.name].draw(rng))
+    return _with_params(current, kw)  # load_sweep checked that every draw is a valid obstacle
+
+
+def _valid(sc: Scenario, checker: _Checker, ik_all) -> tuple[bool, str]:
+    starts = sc.start_configurations() if sc.start.q is not None else ik_all(sc.start.pose.matrix())
+    if len(starts) == 0:
+        return False, "the start pose has no IK solution"
+    if not any(checker.free(q, sc.obstacles) for q in starts):
+        return False, "every start configuration touches an obstacle or the floor"
+    goals = ik_all(sc.goal.matrix()) if sc.goal_q is None else np.array([sc.goal_q])
+    if len(goals) == 0:
+        return False, "the goal pose has no IK solution"
+    if not any(checker.free(q, sc.obstacles) for q in goals):
+        return False, "every goal configuration touches an obstacle or the floor"
+    return True, ""
+
+
+def _params(sc: Scenario) -> dict:
+    p: dict[str, Any] = {}
+    if sc.start.pose is not None:
+        for k, x in zip(("x", "y", "z"), sc.start.pose.position):
+            p[f"start_pose_{k}"] = x
+        for k, x in zip(("w", "x", "y", "z"), sc.start.pose.quat):
+            p[f"start_pose_q{k}"] = x
+    for k, x in zip(("x", "y", "z"), sc.goal.position):
+        p[f"goal_{k}"] = x
+    for k, x in zip(("w", "x", "y", "z"), sc.goal.quat):
+        p[f"goal_q{k}"] = x
+    for j, o in enumerate(sc.obstacles):
+        for k, v in _obstacle_fields(o).items():
+            p[f"obstacle{j}_{k}"] = v
+    return p
+
+
+def _obstacle_fields(o) -> dict:
+    """The CSV cells of an obstacle: its ``type``, then each rangeable parameter of its kind
+    (``center_x``, ``center_y``, ``center_z`` for a vector, ``radius`` for a number)."""
+    out: dict[str, Any] = {"type": o.KIND or type(o).__name__}
+    for p in o.PARAMS:
+        if p.rangeable:
+            out.update(zip(p.columns, p.flatten(getattr(o, p.name))))
+    return out

@@ -1,0 +1,175 @@
+"""Running a sweep into its results folder (resumable), and replaying one of its rows."""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from ..errors import ApfMjError
+from .backends import process_backend, ray_backend, serial_backend
+from .file import load_sweep
+from .problems import problem
+from .results import CSV_NAME, FORMAT, ResultsFolder
+from .rows import WORKER_DIED, columns
+
+__all__ = ["SweepTerminated", "replay", "run_sweep"]
+
+log = logging.getLogger("apf_mj")
+
+
+class SweepTerminated(BaseException):
+    """The sweep was stopped by SIGTERM (like KeyboardInterrupt for SIGINT): the finished rows
+    are kept and the same command resumes."""
+
+
+def _terminate(signum, frame):
+    raise SweepTerminated(f"stopped by signal {signum}")
+
+
+def run_sweep(
+    path: str | Path,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    episodes: int | None = None,
+    backend: str = "process",
+    address: str | None = None,
+    progress: bool = True,
+    retry_errors: bool = False,
+) -> dict:
+    """Run (or resume) a sweep into the results folder ``out``.
+
+    ``retry_errors``: run every task that ended as an ``error`` row again (tasks whose worker
+    died are always run again). Returns {"tasks", "new_rows", "skipped", "wall_time", "csv",
+    "workers", "notes"}. Raises ApfMjError on bad options and on a folder that holds another
+    sweep, is locked by another sweep, or cannot be written; SweepTerminated on SIGTERM.
+    """
+    sweep = load_sweep(path)
+    spath = str(Path(sweep.path).resolve())
+    n = sweep.episodes if episodes is None else episodes
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ApfMjError(f"--episodes: expected a whole number >= 1, got {n!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
+        raise ApfMjError(f"--workers: expected a whole number >= 1, got {workers!r}")
+    if workers is not None and workers < 1:
+        raise ApfMjError(f"--workers: expected a whole number >= 1, got {workers}")
+    if backend not in ("process", "ray"):
+        raise ApfMjError(f"--backend: expected 'process' or 'ray', got {backend!r}")
+    try:
+        cols = columns(sweep)
+    except (ValueError, ApfMjError) as exc:  # a sweep file that passed load_sweep but cannot draw
+        raise ApfMjError(f"{sweep.path}: its problem 0 cannot be drawn ({exc})") from None
+    labels = sweep.labels()
+    nv = len(labels)
+    definition = {"format": FORMAT, **sweep.definition(), "columns": cols}
+    from ..report import ALL_OUTCOMES
+
+    retry = frozenset({""} if retry_errors else {WORKER_DIED})
+    main_thread = hasattr(signal, "SIGTERM") and _is_main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
+    t0 = time.perf_counter()
+    bar = None
+    ok = total = 0
+    try:
+        with ResultsFolder(out, cols, definition, labels, ALL_OUTCOMES, retry=retry) as rf:
+            for note in rf.notes:
+                log.warning(note)
+            rf.write_meta(
+                n,
+                {
+                    "name": sweep.name,
+                    "sweep": spath,
+                    "seed": sweep.seed,
+                    "mode": sweep.mode,
+                    "apf_mj": definition["apf_mj"],
+                },
+            )
+            done = rf.done
+            skipped = sum(1 for (i, _v) in done if i < n)
+            todo = n * nv - skipped
+            tasks = ((i, v) for i in range(n) for v in range(nv) if (i, v) not in done)
+            cap = min(workers or os.cpu_count() or 1, max(todo, 1))
+            if backend == "process":
+                cap = min(cap, os.cpu_count() or 1)
+            if workers is not None and cap < workers and todo > 0:
+                log.warning(
+                    f"--workers {workers}: using {cap} ({todo} task(s) to run, "
+                    f"{os.cpu_count()} cores)"
+                )
+            workers = cap
+            bar = _bar(todo, progress)
+            if backend == "ray":
+                stream = ray_backend(sweep, tasks, workers, address)
+            elif workers > 1:
+                stream = process_backend(sweep, tasks, workers)
+            else:
+                stream = serial_backend(sweep, tasks)
+            try:
+                for _t, rows in stream:
+                    rf.append(rows)
+                    total += len(rows)
+                    ok += sum(r.get("outcome") == "reached" for r in rows)
+                    if bar is not None:
+                        bar.update(1)
+                        bar.set_postfix(success=f"{ok / max(total, 1):.1%}")
+            finally:
+                close = getattr(stream, "close", None)
+                if close is not None:
+                    close()  # a generator backend stops its workers here
+            notes = rf.notes
+    finally:
+        if bar is not None:
+            bar.close()
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+    return {
+        "tasks": todo,
+        "new_rows": total,
+        "skipped": skipped,
+        "wall_time": time.perf_counter() - t0,
+        "csv": str(Path(out) / CSV_NAME),
+        "workers": workers,
+        "notes": notes,
+    }
+
+
+def _is_main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _bar(total: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total, desc="episodes", unit="ep", file=sys.stderr, smoothing=0.05, disable=None
+    )  # None: no bar when stderr is not a terminal (logs, CI)
+
+
+def replay(path: str | Path, episode: int, variant: int, start_index: int = 0):
+    """Run one row of a sweep again, recorded: (scene, scenario, result, trajectory)."""
+    from ..episode import run_episode
+    from ..ik import ik_all
+    from ..scene import build_scene
+
+    sweep = load_sweep(path)
+    sc, _ = problem(sweep, episode)
+    sc = replace(sc, planner=replace(sc.planner, **sweep.variants[variant]))
+    starts = (
+        sc.start_configurations()
+        if sc.start.q is not None
+        else ik_all(sc.start.pose.matrix(), sc.robot_description)
+    )
+    scene = build_scene(sc)
+    result, traj = run_episode(
+        sc, starts[start_index], start_index=start_index, mode=sweep.mode, scene=scene, record=True
+    )
+    return scene, sc, result, traj
