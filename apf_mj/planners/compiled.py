@@ -24,6 +24,8 @@ from .base import StepInfo, field_table
 
 __all__ = ["FastAPFPlanner"]
 
+_I = {name: i for i, name in enumerate(STATE.names)}  # field -> position in STATE.item()
+
 
 class FastAPFPlanner:
     """The compiled APF planner (see the module docstring); a :class:`~apf_mj.planners.Planner`.
@@ -82,20 +84,21 @@ class FastAPFPlanner:
             self._state,
             self.detector.arrays,
         )
-        st = self._state[0]
-        reached = bool(st["reached"])
+        # One .item() reads the whole record (a field at a time from Python costs ~0.4 us).
+        st = self._state[0].item()
+        reached = bool(st[_I["reached"]])
         if not reached:
             self.q = self._q_out.copy()
             self.steps += 1
         return StepInfo(
             q=self.q.copy(),
-            position_error=float(st["position_error"]),
-            orientation_error=float(st["orientation_error"]),
+            position_error=st[_I["position_error"]],
+            orientation_error=st[_I["orientation_error"]],
             reached=reached,
-            n_critical=int(st["n_critical"]),
-            min_clearance=float(st["min_clearance"]),
-            local_minimum=bool(st["local_minimum"]),
-            escaping=bool(st["escaping"]),
-            escape_started=bool(st["escape_started"]),
-            trapped=bool(st["trapped"]),
+            n_critical=st[_I["n_critical"]],
+            min_clearance=st[_I["min_clearance"]],
+            local_minimum=bool(st[_I["local_minimum"]]),
+            escaping=bool(st[_I["escaping"]]),
+            escape_started=bool(st[_I["escape_started"]]),
+            trapped=bool(st[_I["trapped"]]),
         )
