@@ -301,27 +301,31 @@ def run_episode(
         # warnings; a blow-up below that is caught by the state itself.
         if _warnings(data) > warn0:
             return "simulation diverged (MuJoCo warning: NaN or runaway state)"
-        if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
-            return "simulation diverged (NaN or infinite state)"
         if mode != "physics":
-            return None
-        err = float(np.abs(np.asarray(target) - data.qpos[adr]).max())
-        st["track"] = max(st["track"], err)
+            return None if np.isfinite(data.qpos).all() else "simulation diverged (NaN state)"
+        # Two reductions per tick (NaN propagates through max): a few us, not a dozen.
+        err = float(np.abs(target - data.qpos[adr]).max())
         speed = float(np.abs(data.qvel).max())
+        if err <= MAX_TRACKING_ERROR and speed <= MAX_JOINT_SPEED:
+            st["track"] = max(st["track"], err)  # observe() need not compute it again
+            return None
+        if not (math.isfinite(err) and math.isfinite(speed)):
+            return "simulation diverged (NaN or infinite state)"
+        st["track"] = max(st["track"], err)
         if speed > MAX_JOINT_SPEED:
             return f"simulation diverged (joint speed {speed:.3g} rad/s > {MAX_JOINT_SPEED:g})"
-        if err > MAX_TRACKING_ERROR:
-            return (
-                f"simulation diverged (tracking error {err:.3g} rad > {MAX_TRACKING_ERROR:g}: "
-                "the arm does not follow the planner)"
-            )
-        return None
+        return (
+            f"simulation diverged (tracking error {err:.3g} rad > {MAX_TRACKING_ERROR:g}: "
+            "the arm does not follow the planner)"
+        )
 
-    def observe(target) -> bool:
+    def observe(target, tracked: bool = False) -> bool:
+        """Record the tick; ``tracked``: diverged() has already taken its tracking error."""
         q = data.qpos[adr]
         kin.update(q)
         clear = monitor.update(q)
-        st["track"] = max(st["track"], float(np.abs(target - q).max()))
+        if not tracked:
+            st["track"] = max(st["track"], float(np.abs(target - q).max()))
         flange = kin.flange_pos()
         if st["last_flange"] is not None:
             st["path"] += float(np.linalg.norm(flange - st["last_flange"]))
@@ -395,7 +399,7 @@ def run_episode(
         if why is not None:
             outcome, reason = "diverged", why
             break
-        if not observe(target):
+        if not observe(target, tracked=mode == "physics"):
             outcome, reason = "step_budget", "stopped by the caller"
             break
         if st["contacts"] or st["floor"]:
@@ -419,7 +423,7 @@ def run_episode(
             if why is not None:
                 outcome, reason = "diverged", why + " while settling"
                 break
-            if not observe(target):
+            if not observe(target, tracked=True):
                 break
         if outcome == "reached" and (st["contacts"] or st["floor"]):
             outcome = "collision"
