@@ -38,9 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..obstacles import Gantry
-from ..obstacles.base import kernel
+from ..obstacles.base import kernel, local_coordinates, to_world
 from ..obstacles.gantry import distance as gantry_distance
-from ..obstacles.gantry import local_coordinates, to_world
 from ..obstacles.gantry import normal as gantry_normal
 from .base import MIN_CLEARANCE, GradientField, RepulsiveField
 

@@ -13,13 +13,15 @@
 Data crosses into the kernels as a few typed arrays whose fields are named (numpy structured
 dtypes, :mod:`.layout`), so a kernel reads ``params.k_rep``, never ``prm[2]``.
 
-Numba caches compiled code on disk per source file. The obstacle registry is read at import, so
-a cache compiled for another registry would be stale: :func:`_drop_stale_cache` deletes this
-package's cache files when the registered kinds change.
+Numba caches compiled code on disk per source file and checks only that file. The obstacle
+registry is read at import and the kinds' kernels live in their own files, so a cache compiled
+for another registry or another version of a kind's kernel would be stale:
+:func:`_drop_stale_cache` deletes this package's cache files when any of them changes.
 """
 
 from __future__ import annotations
 
+import os
 import warnings
 from pathlib import Path
 
@@ -46,9 +48,25 @@ def available() -> bool:
 
 
 def _drop_stale_cache() -> None:
-    from ..obstacles import ALL_KINDS
+    """Delete this package's numba cache when the registry or a kernel it calls changed.
 
-    stamp = ",".join(f"{k.__module__}.{k.__qualname__}" for k in ALL_KINDS)
+    Numba checks only the source file of the function it caches, but :mod:`.geometry` and
+    :mod:`.step` call kernels defined in other files (each obstacle kind's, the literal gantry
+    field's): the stamp is those files' names, sizes and modification times.
+    """
+    import inspect
+
+    from ..fields import gantry as gantry_field
+    from ..obstacles import ALL_KINDS
+    from ..obstacles import base as obstacle_base
+
+    files = {inspect.getfile(k) for k in ALL_KINDS}
+    files |= {inspect.getfile(gantry_field), inspect.getfile(obstacle_base)}
+    parts = [f"{k.__module__}.{k.__qualname__}" for k in ALL_KINDS]
+    for f in sorted(files):
+        st = os.stat(f)
+        parts.append(f"{f}:{st.st_size}:{st.st_mtime_ns}")
+    stamp = "\n".join(parts)
     cache = Path(__file__).parent / "__pycache__"
     mark = cache / "registry.txt"
     try:

@@ -61,6 +61,8 @@ __all__ = [
     "Param",
     "capsule_points",
     "kernel",
+    "local_coordinates",
+    "to_world",
 ]
 
 #: Collision bits of obstacle geoms (the robot uses contype=1, conaffinity=2).
@@ -425,3 +427,32 @@ def check_capsule(p0, p1, radius) -> tuple[np.ndarray, np.ndarray, float]:
     if not math.isfinite(r) or r < 0.0:
         raise ValueError(f"radius must be finite and >= 0 [m], got {radius!r}")
     return ab[0], ab[1], r
+
+
+# ---------------------------------------------------------------------------------------------
+# Kernels shared by the kinds placed by a centre and a rotation: their PACK starts with the
+# centre (slots 0-2) and the rotation R row-major (slots 3-11; its columns are the local axes in
+# the world).
+@kernel
+def local_coordinates(prm, x, y, z):
+    """The local coordinates R^T (p - c) of the world point (x, y, z)."""
+    cx, cy, cz = prm[0], prm[1], prm[2]
+    r00, r01, r02 = prm[3], prm[4], prm[5]
+    r10, r11, r12 = prm[6], prm[7], prm[8]
+    r20, r21, r22 = prm[9], prm[10], prm[11]
+    dx, dy, dz = x - cx, y - cy, z - cz
+    lx = r00 * dx + r10 * dy + r20 * dz
+    ly = r01 * dx + r11 * dy + r21 * dz
+    lz = r02 * dx + r12 * dy + r22 * dz
+    return lx, ly, lz
+
+
+@kernel
+def to_world(prm, fx, fy, fz, out):
+    """A local vector rotated to the world frame (R f), into out (3,)."""
+    r00, r01, r02 = prm[3], prm[4], prm[5]
+    r10, r11, r12 = prm[6], prm[7], prm[8]
+    r20, r21, r22 = prm[9], prm[10], prm[11]
+    out[0] = r00 * fx + r01 * fy + r02 * fz
+    out[1] = r10 * fx + r11 * fy + r12 * fz
+    out[2] = r20 * fx + r21 * fy + r22 * fz

@@ -41,6 +41,8 @@ from .base import (
     check_vec3,
     golden_min,
     kernel,
+    local_coordinates,
+    to_world,
 )
 
 __all__ = ["Box", "distance", "normal"]
@@ -50,24 +52,10 @@ __all__ = ["Box", "distance", "normal"]
 # Compiled kernels on Box.pack(): PACK = centre (3), the rotation R row-major (9; its columns are
 # the box's axes in the world), the half sizes (3).
 @kernel
-def _local(prm, x, y, z):
-    """Box-frame coordinates R^T (p - c) of the world point (x, y, z)."""
-    cx, cy, cz = prm[0], prm[1], prm[2]
-    r00, r01, r02 = prm[3], prm[4], prm[5]
-    r10, r11, r12 = prm[6], prm[7], prm[8]
-    r20, r21, r22 = prm[9], prm[10], prm[11]
-    dx, dy, dz = x - cx, y - cy, z - cz
-    lx = r00 * dx + r10 * dy + r20 * dz
-    ly = r01 * dx + r11 * dy + r21 * dz
-    lz = r02 * dx + r12 * dy + r22 * dz
-    return lx, ly, lz
-
-
-@kernel
 def distance(prm, x, y, z):
     """Exact signed distance [m] to the box surface, negative inside (Box.distance)."""
     hx, hy, hz = prm[12], prm[13], prm[14]
-    lx, ly, lz = _local(prm, x, y, z)
+    lx, ly, lz = local_coordinates(prm, x, y, z)
     ax, ay, az = abs(lx) - hx, abs(ly) - hy, abs(lz) - hz
     ox, oy, oz = max(ax, 0.0), max(ay, 0.0), max(az, 0.0)
     outside = math.sqrt(ox * ox + oy * oy + oz * oz)
@@ -80,11 +68,8 @@ def normal(prm, x, y, z, out):
     """Outward unit gradient of :func:`distance` into out (3,) (Box.normals): outside, from the
     nearest box point toward the point; inside (and on the surface), the nearest face's outward
     normal (ties: x, then y, then z; at a zero coordinate the + face)."""
-    r00, r01, r02 = prm[3], prm[4], prm[5]
-    r10, r11, r12 = prm[6], prm[7], prm[8]
-    r20, r21, r22 = prm[9], prm[10], prm[11]
     hx, hy, hz = prm[12], prm[13], prm[14]
-    lx, ly, lz = _local(prm, x, y, z)
+    lx, ly, lz = local_coordinates(prm, x, y, z)
     sx = 1.0 if lx >= 0.0 else -1.0
     sy = 1.0 if ly >= 0.0 else -1.0
     sz = 1.0 if lz >= 0.0 else -1.0
@@ -99,9 +84,7 @@ def normal(prm, x, y, z, out):
         gx, gy, gz = 0.0, sy, 0.0
     else:
         gx, gy, gz = 0.0, 0.0, sz
-    out[0] = r00 * gx + r01 * gy + r02 * gz
-    out[1] = r10 * gx + r11 * gy + r12 * gz
-    out[2] = r20 * gx + r21 * gy + r22 * gz
+    to_world(prm, gx, gy, gz, out)
 
 
 @dataclass(frozen=True)

@@ -45,41 +45,18 @@ from .base import (
     check_size,
     check_vec3,
     kernel,
+    local_coordinates,
+    to_world,
 )
 from .base import golden_min as _golden_min
 
-__all__ = ["Gantry", "distance", "local_coordinates", "normal", "to_world"]
+__all__ = ["Gantry", "distance", "normal"]
 
 
 # ---------------------------------------------------------------------------------------------
 # Compiled kernels on Gantry.pack(): PACK = centre (3), the rotation R row-major (9; its columns
 # are the local x, y, z axes in the world), bore radius, outer radius, half length, and the
 # rectangle's centre in r, (bore + outer) / 2.
-@kernel
-def local_coordinates(prm, x, y, z):
-    """The gantry-frame coordinates (R^T (p - c)) of the world point (x, y, z)."""
-    cx, cy, cz = prm[0], prm[1], prm[2]
-    r00, r01, r02 = prm[3], prm[4], prm[5]
-    r10, r11, r12 = prm[6], prm[7], prm[8]
-    r20, r21, r22 = prm[9], prm[10], prm[11]
-    dx, dy, dz = x - cx, y - cy, z - cz
-    lx = r00 * dx + r10 * dy + r20 * dz
-    ly = r01 * dx + r11 * dy + r21 * dz
-    lz = r02 * dx + r12 * dy + r22 * dz
-    return lx, ly, lz
-
-
-@kernel
-def to_world(prm, fx, fy, fz, out):
-    """A gantry-frame vector rotated to the world (R f, Eq. 25), into out (3,)."""
-    r00, r01, r02 = prm[3], prm[4], prm[5]
-    r10, r11, r12 = prm[6], prm[7], prm[8]
-    r20, r21, r22 = prm[9], prm[10], prm[11]
-    out[0] = r00 * fx + r01 * fy + r02 * fz
-    out[1] = r10 * fx + r11 * fy + r12 * fz
-    out[2] = r20 * fx + r21 * fy + r22 * fz
-
-
 @kernel
 def distance(prm, x, y, z):
     """Signed distance [m]: the meridian-plane distance to the rectangle [R, R_out] x [-L/2, L/2]
