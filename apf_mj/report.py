@@ -51,6 +51,11 @@ def _num(rows, key):
     return np.asarray(out)
 
 
+def _mean(a: np.ndarray) -> float | None:
+    """The mean, or None for no values (a variant whose episodes all ended as errors)."""
+    return float(a.mean()) if len(a) else None
+
+
 def _pct(a: np.ndarray, qs=(5, 50, 95)) -> dict:
     if len(a) == 0:
         return {f"p{q}": None for q in qs}
@@ -103,7 +108,7 @@ def summarize(rows: list[dict]) -> dict:
                 if len(_num(valid, "planner_step_us_p98"))
                 else None,
             },
-            "local_minima_mean": float(_num(valid, "local_minima").mean()) if len(valid) else None,
+            "local_minima_mean": _mean(_num(valid, "local_minima")),
             "episodes_with_escapes": int((escapes > 0).sum()),
             "successes_after_escape": escaped_ok,
         }
@@ -234,7 +239,8 @@ def _plots(summary: dict, rows: list[dict], out: Path) -> list[Path]:
             ax.hist(a, bins=40, histtype="step", label=v)
     ax.set_xlabel("minimum link-obstacle clearance over the episode [m]")
     ax.set_ylabel("episodes")
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:  # no labelled artist when every episode is an error
+        ax.legend(fontsize=8)
     paths.append(_save(plt, fig, out / "clearance_histogram.png"))
 
     fig, ax = plt.subplots(figsize=(max(5, 1.6 * len(labels)), 4), dpi=110)
@@ -246,7 +252,8 @@ def _plots(summary: dict, rows: list[dict], out: Path) -> list[Path]:
             bottom += vals
     ax.set_xticks(range(len(labels)), labels, rotation=20, ha="right", fontsize=8)
     ax.set_ylabel("episodes")
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:  # no labelled artist when every episode is an error
+        ax.legend(fontsize=8)
     paths.append(_save(plt, fig, out / "outcomes.png"))
     return paths
 

@@ -327,3 +327,30 @@ def test_report_plots_at_full_success(tmp_path):
     summary = write_report(tmp_path)
     assert summary["v"]["success_rate"] == 1.0
     assert (tmp_path / "success_by_variant.png").exists()
+
+
+def test_report_of_a_variant_with_only_error_rows(tmp_path):
+    """Every episode an error: no warning, no crash, the rates say 0 of n."""
+    import csv
+    import warnings
+
+    rows = [
+        {
+            "episode": str(i),
+            "variant": "0",
+            "variant_label": "v",
+            "start_index": "0",
+            "outcome": "error",
+            "reason": "x",
+        }
+        for i in range(3)
+    ]
+    with open(tmp_path / "episodes.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        s = write_report(tmp_path)["v"]
+    assert s["success_rate"] == 0.0 and s["outcomes"]["error"] == 3
+    assert s["local_minima_mean"] is None
