@@ -7,6 +7,10 @@
    read + recording) at the default 125 Hz control (4 physics steps per tick) and with one
    physics step per tick.
 3. Sweep throughput: episodes per second of a short gantry sweep with 1 and 2 workers.
+4. Global queries (with OMPL installed, ``pip install 'apf-mj[plan]'``): validity checks per
+   second (one configuration per call, and the states inside motion checks), and the feasibility
+   oracle's query time p50 / p98 over the paper_table4 starts and the first sweep_gantry problems
+   (goals inside the bore), several seeds each.
 """
 
 from __future__ import annotations
@@ -97,6 +101,72 @@ def _sweep_rate(workers: int, episodes: int) -> dict:
     }
 
 
+#: Sweep problems (goals inside the gantry bore) and seeds of the global-query figures.
+GLOBAL_SWEEP_PROBLEMS = 10
+GLOBAL_SEEDS = (1, 2, 3)
+
+
+def _global_queries() -> dict | None:
+    """Validity checks per second and oracle query times (None without OMPL)."""
+    try:
+        import ompl  # noqa: F401
+    except ImportError:
+        return None
+    from .global_planning.oracle import check_feasibility
+    from .global_planning.validity import ValidityChecker
+    from .sweep import load_sweep
+    from .sweep.problems import problem
+
+    table4 = load_scenario("paper_table4")
+    checker = ValidityChecker.for_robot(
+        table4.robot_description, table4.obstacles, margin=table4.planner.ompl_margin
+    )
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(checker.q_min, checker.q_max, (20000, len(checker.q_min)))
+    t0 = time.perf_counter()
+    valid = sum(checker.is_valid(q) for q in qs)
+    single = len(qs) / (time.perf_counter() - t0)
+    pairs = rng.uniform(checker.q_min, checker.q_max, (2000, 2, len(checker.q_min)))
+    pairs[:, 1] = pairs[:, 0] + 0.1 * (pairs[:, 1] - pairs[:, 0])  # RRT-sized edges
+    n0 = checker.states_checked
+    t0 = time.perf_counter()
+    for a, b in pairs:
+        checker.motion_valid(a, b)
+    in_motion = (checker.states_checked - n0) / (time.perf_counter() - t0)
+    problems = [
+        (f"paper_table4 start {i}", table4, q) for i, q in enumerate(table4.start_configurations())
+    ]
+    sweep = load_sweep("sweep_gantry")
+    for i in range(GLOBAL_SWEEP_PROBLEMS):
+        sc, _ = problem(sweep, i)
+        problems.append((f"sweep_gantry problem {i}", sc, sc.start_configurations()[0]))
+    times, search, simplify, answers = [], [], [], {}
+    for _, sc, q in problems:  # every problem here has the gantry of Table 3
+        for seed in GLOBAL_SEEDS:
+            r = check_feasibility(sc, q, seed=seed, checker=checker)
+            times.append(r.time_ms)
+            if r.feasible:
+                search.append(r.search_ms)
+                simplify.append(r.simplify_ms)
+            answers[r.answer] = answers.get(r.answer, 0) + 1
+    t = np.asarray(times)
+    return {
+        "margin_m": checker.margin,
+        "checks_per_s": single,
+        "valid_fraction": valid / len(qs),
+        "motion_states_per_s": in_motion,
+        "queries": len(times),
+        "problems": len(problems),
+        "seeds": list(GLOBAL_SEEDS),
+        "answers": answers,
+        "query_ms_p50": float(np.percentile(t, 50)),
+        "query_ms_p98": float(np.percentile(t, 98)),
+        "query_ms_max": float(t.max()),
+        "feasible_search_ms_p50": float(np.percentile(search, 50)) if search else None,
+        "feasible_simplify_ms_p50": float(np.percentile(simplify, 50)) if simplify else None,
+    }
+
+
 def run_bench(*, repeats: int = 3, sweep_episodes: int = 20, sweeps: bool = True) -> dict:
     """Every figure of ``apf-mj bench`` as one dict (repeats and sweep_episodes >= 1)."""
     for name, v in (("repeats", repeats), ("sweep_episodes", sweep_episodes)):
@@ -135,6 +205,9 @@ def run_bench(*, repeats: int = 3, sweep_episodes: int = 20, sweeps: bool = True
             "two_workers": two,
             "speedup": two["episodes_per_s"] / one["episodes_per_s"],
         }
+    glob = _global_queries()
+    if glob is not None:
+        out["global_query"] = glob
     return out
 
 
@@ -168,6 +241,24 @@ def format_bench(b: dict) -> str:
                 f"{r['wall_s']:.1f} s = {r['episodes_per_s']:.2f} episodes/s"
             )
         lines.append(f"  speed-up with 2 workers: {s['speedup']:.2f}x")
+    if "global_query" in b:
+        g = b["global_query"]
+        answers = ", ".join(f"{v} {k}" for k, v in sorted(g["answers"].items()))
+        lines += [
+            "",
+            f"global query (OMPL RRT-Connect, margin {g['margin_m']:g} m)",
+            f"  validity checks: {g['checks_per_s']:,.0f} configurations/s one per call "
+            f"({100 * g['valid_fraction']:.0f} % valid), {g['motion_states_per_s']:,.0f} "
+            "states/s inside motion checks",
+            f"  query time over {g['queries']} queries ({g['problems']} problems x "
+            f"{len(g['seeds'])} seeds; {answers}): p50 {g['query_ms_p50']:.1f} ms, "
+            f"p98 {g['query_ms_p98']:.1f} ms, max {g['query_ms_max']:.1f} ms",
+        ]
+        if g["feasible_search_ms_p50"] is not None:
+            lines.append(
+                f"  feasible queries, p50: search {g['feasible_search_ms_p50']:.1f} ms, "
+                f"simplification {g['feasible_simplify_ms_p50']:.1f} ms"
+            )
     return "\n".join(lines)
 
 

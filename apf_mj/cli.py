@@ -280,6 +280,48 @@ def _cmd_bench(args) -> int:
     return bench_main(argv)
 
 
+def _cmd_feasible(args) -> int:
+    import json
+
+    from .global_planning.oracle import check_feasibility
+    from .global_planning.validity import ValidityChecker
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, _parse_overrides(args.set))
+    starts = scenario.start_configurations()
+    if args.start is not None:
+        if not 0 <= args.start < len(starts):
+            from .errors import ScenarioError
+
+            raise ScenarioError(
+                args.scenario, "--start", f"an index below {len(starts)}", args.start
+            )
+        indices = [args.start]
+    else:
+        indices = range(len(starts))
+    from .global_planning.oracle import require_ompl
+
+    require_ompl()  # a clear error before any work when OMPL is missing
+    checker = ValidityChecker.for_robot(
+        scenario.robot_description, scenario.obstacles, margin=scenario.planner.ompl_margin
+    )
+    ok = True
+    for i in indices:
+        r = check_feasibility(
+            scenario, starts[i], budget=args.budget, seed=args.seed, checker=checker
+        )
+        ok = ok and r.feasible
+        if args.json:
+            print(json.dumps({"scenario": scenario.name, "start_index": i, **r.to_dict()}))
+        else:
+            print(
+                f"{scenario.name} [start {i}]: {r.answer} ({r.reason}) in {r.time_ms:.1f} ms, "
+                f"{r.states_checked} states checked, margin {r.margin:g} m, seed {r.seed}",
+                flush=True,
+            )
+    return 0 if ok else 1
+
+
 def _cmd_demo(args) -> int:
     from .runs import demo
 
@@ -462,6 +504,30 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sweep-episodes", type=_int_option(1), default=20)
     s.add_argument("--no-sweep", action="store_true")
     s.set_defaults(func=_cmd_bench)
+
+    s = sub.add_parser(
+        "feasible",
+        help="is the goal reachable? a global RRT-Connect query (OMPL) per start",
+        description="For each start: feasible (a collision-free path with the margin "
+        "planner.ompl_margin to some IK solution of the goal), infeasible (start in collision, "
+        "no collision-free goal configuration, no IK solution) or unknown (no path within the "
+        "budget). Exit 0 when every start is feasible, 1 otherwise, 2 on bad input.",
+    )
+    s.add_argument("scenario", help="scenario file (or the name of one in scenarios/)")
+    s.add_argument("--json", action="store_true", help="one JSON object per start (a line each)")
+    s.add_argument(
+        "--budget",
+        type=_float_option(1e-3, 600.0),
+        help="search time per start [s], %(type)s (default planner.ompl_budget)",
+    )
+    s.add_argument(
+        "--seed",
+        type=_int_option(1, 2**31 - 1),
+        help="OMPL's seed (default planner.ompl_seed): the same seed, the same path",
+    )
+    s.add_argument("--start", type=_int_option(0), help="only this start configuration")
+    s.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key")
+    s.set_defaults(func=_cmd_feasible)
 
     s = sub.add_parser("demo", help="the main job: the paper's two scenarios, with videos")
     s.add_argument("--out", default="videos", help="folder for the videos and plots")

@@ -125,6 +125,7 @@ class APFPolicy:
             task.scenario.obstacles,
             task.scenario.goal,
             task.scenario.planner,
+            task.scenario.simulation.control_period,
         )
 
     def __call__(self, time_step) -> np.ndarray:

@@ -356,7 +356,7 @@ def run_episode(
     if goal_fault is not None:
         return result(*goal_fault, 0)
 
-    planner = make_planner(model, scenario.obstacles, scenario.goal, ps)
+    planner = make_planner(model, scenario.obstacles, scenario.goal, ps, sim.control_period)
     planner.reset(q0)
     timings: list[int] = []
     substeps = sim.substeps
@@ -378,7 +378,8 @@ def run_episode(
             break
         if info.trapped:
             outcome = "local_minimum"
-            reason = (
+            # a planner that gives up for another reason says it (the ompl baseline: no path)
+            reason = getattr(planner, "trap_reason", None) or (
                 "local minimum, escape off"
                 if not ps.escape
                 else f"local minimum after {planner.escapes} escapes"

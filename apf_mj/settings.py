@@ -7,10 +7,10 @@ uses it.
 Every field is bounded (:data:`PLANNER_BOUNDS`, :data:`SIMULATION_BOUNDS`), so that no value that
 passes validation can exhaust memory, hang or overflow a run: gains and thresholds <= 1e6,
 distances <= 100 m, ``sample_spacing`` >= 1 mm, ``step_size`` <= 1 rad, ``max_steps`` <= 1e6,
-``minimum_horizon`` <= 1e4, ``escape_steps`` <= 1e5, ``max_escapes`` <= 1e4; ``timestep`` >= 10 us,
-``control_period`` <= 1 s, ``settle_time`` <= 60 s (and <= 1e5 control periods). What bounds a
-whole episode (:func:`episode_budget_fault`: <= 1e7 physics steps, <= 1 h simulated) needs both
-tables and is checked when a scenario is read.
+``minimum_horizon`` <= 1e4, ``escape_steps`` <= 1e5, ``max_escapes`` <= 1e4, ``ompl_budget``
+<= 600 s; ``timestep`` >= 10 us, ``control_period`` <= 1 s, ``settle_time`` <= 60 s (and <= 1e5
+control periods). What bounds a whole episode (:func:`episode_budget_fault`: <= 1e7 physics
+steps, <= 1 h simulated) needs both tables and is checked when a scenario is read.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ __all__ = [
 
 FIELD_VARIANTS = ("radial", "literal")
 REPULSION_PROFILES = ("continuous", "paper", "firas")
-ALGORITHMS = ("apf", "apf-khatib", "mink")
+ALGORITHMS = ("apf", "apf-khatib", "mink", "ompl")
 IMPLEMENTATIONS = ("fast", "reference")
 
 _GAIN = 1e6  # upper bound of gains and thresholds: 1e308 overflows the torques
@@ -64,6 +64,13 @@ PLANNER_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "mink_min_distance": (0.0, _DIST, False),
     "mink_detection_distance": (0.0, _DIST, False),
     "floor_influence_distance": (0.0, _DIST, True),  # divides the floor clearance
+    # the ompl baseline (apf_mj/global_planning): its search time, margin, seed and motion limits
+    "ompl_budget": (0.0, 600.0, True),  # [s] of RRT-Connect search per query
+    "ompl_margin": (0.0, 1.0, False),  # [m]
+    "ompl_seed": (1, 2**31 - 1, False),  # OMPL's RNG seed (> 0)
+    "ompl_velocity_scale": (0.0, 1.0, True),  # of the robot's joint speed limits
+    "ompl_acceleration": (0.0, 1000.0, True),  # [rad/s^2]
+    "ompl_jerk": (0.0, 1e5, True),  # [rad/s^3]
 }
 #: (low, high, low_excluded) of each field of SimulationSettings [s].
 SIMULATION_BOUNDS: dict[str, tuple[float, float, bool]] = {
@@ -134,6 +141,14 @@ class PlannerSettings:
     mink_detection_distance: float = 0.1  # [m] collision_detection_distance
     avoid_floor: bool = True  # repel links 2..n from the floor plane z = 0 too ...
     floor_influence_distance: float = 0.03  # [m] ... within this clearance
+    # ompl baseline (README, "Global planning (OMPL)"): one RRT-Connect query at reset, the path
+    # simplified and time-parameterised (ruckig) within these limits, then followed tick by tick.
+    ompl_budget: float = 3.0  # [s] search time of the query; none found: the episode gives up
+    ompl_margin: float = 0.02  # [m] clearance of every checked state to obstacles and the floor
+    ompl_seed: int = 1  # OMPL's RNG seed: the same seed, the same path
+    ompl_velocity_scale: float = 0.3  # joint speeds <= this fraction of robot.velocity_limits
+    ompl_acceleration: float = 2.0  # [rad/s^2] per joint
+    ompl_jerk: float = 20.0  # [rad/s^3] per joint
 
     def __post_init__(self):
         for f in fields(self):

@@ -14,6 +14,7 @@ __all__ = [
     "CAPSULE",
     "FIELD",
     "JOINT",
+    "MAX_JOINTS",
     "PACK_SIZE",
     "PARAMS",
     "PROFILES",
@@ -24,6 +25,8 @@ __all__ = [
 
 #: Floats of an obstacle's packed parameters (each kind names its slots in ``PACK``).
 PACK_SIZE = 16
+#: Most joints of an arm the STATE record holds a joint-space subgoal for.
+MAX_JOINTS = 8
 
 #: One joint of the arm: its modified-DH row (Table 1: a_{i-1}, alpha_{i-1}, d_i, offset) and
 #: range [rad].
@@ -83,6 +86,7 @@ PARAMS = np.dtype(
         ("max_escapes", "i8"),
         ("escape_steps", "i8"),
         ("escape_gain", "f8"),
+        ("k_att_joint", "f8"),  # the joint-space subgoal attraction (apf-guided)
         ("goal_pos", "f8", (3,)),
         ("goal_quat", "f8", (4,)),
     ]
@@ -96,6 +100,10 @@ STATE = np.dtype(
         ("escapes", "i8"),
         ("local_minima", "i8"),
         ("escape_dir", "f8", (3,)),
+        # apf-guided: 1 = attract toward the joint configuration ``subgoal`` instead of the
+        # flange goal (Eqs. 8-11); set by the guided planner between steps
+        ("subgoal_mode", "i8"),
+        ("subgoal", "f8", (MAX_JOINTS,)),
         # outputs of the last step
         ("reached", "i8"),
         ("n_critical", "i8"),
@@ -193,6 +201,7 @@ def pack_params(settings, goal) -> np.ndarray:
     ):
         r[name] = getattr(s, name)
     r["fade_distance"], r["fade_angle"] = s.repulsion_fade_distance, s.repulsion_fade_angle
+    r["k_att_joint"] = getattr(s, "guided_k_att_joint", 1.0)
     r["profile"] = PROFILES[s.repulsion_profile]
     r["paper_weights"] = 1 if s.paper_weights else 0
     r["escape"] = 1 if s.escape else 0

@@ -214,6 +214,11 @@ def apf_step(q, q_out, joints, capsules, samples, link_index, fields, params, st
     fade = 1.0
     if p.fade_distance > 0 and p.fade_angle > 0:
         fade = min(1.0, max(pos_err / p.fade_distance, ang_err / p.fade_angle)) ** 2
+    if st.subgoal_mode == 1:  # apf-guided, following a global path: a joint-space attraction
+        for j in range(n):
+            torque[j] = p.k_att_joint * (st.subgoal[j] - q[j])
+        scale = 1.0  # full steps and full repulsion until the last stretch (Cartesian again)
+        fade = 1.0
     for j in range(n):
         a = alpha[j] if p.paper_weights == 1 else 1.0
         torque[j] = torque[j] + fade * a * t_rep[j]

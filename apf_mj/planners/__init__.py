@@ -3,7 +3,8 @@
 * ``"apf"``: the paper's planner; ``planner.implementation`` picks :mod:`.compiled` ("fast",
   numba, the default) or :mod:`.apf` ("reference", numpy: the readable one);
 * ``"apf-khatib"``: classic APF (Khatib 1985) on the same code, with FIRAS repulsion;
-* ``"mink"``: mink's differential IK with collision-avoidance constraints (:mod:`.mink`).
+* ``"mink"``: mink's differential IK with collision-avoidance constraints (:mod:`.mink`);
+* ``"ompl"``: a global RRT-Connect path, time-parameterised and followed (:mod:`.ompl_baseline`).
 
 All share :class:`StepInfo` and the local-minimum detector (:mod:`apf_mj.local_minimum`).
 """
@@ -14,18 +15,29 @@ from dataclasses import replace
 
 import mujoco
 
-from ..settings import PlannerSettings
+from ..settings import PlannerSettings, SimulationSettings
 from .base import Planner, PlannerField, StepInfo, field_table
 
 __all__ = ["ALGORITHMS", "Planner", "PlannerField", "StepInfo", "field_table", "make_planner"]
 
-ALGORITHMS = ("apf", "apf-khatib", "mink")
+ALGORITHMS = ("apf", "apf-khatib", "mink", "ompl")
 
 
-def make_planner(model: mujoco.MjModel, obstacles, goal, settings: PlannerSettings) -> Planner:
+def make_planner(
+    model: mujoco.MjModel,
+    obstacles,
+    goal,
+    settings: PlannerSettings,
+    control_period: float = SimulationSettings.control_period,
+) -> Planner:
     """The planner ``settings`` asks for, on the compiled scene ``model`` (whose robot it
-    plans for), toward the flange pose ``goal`` among ``obstacles``."""
+    plans for), toward the flange pose ``goal`` among ``obstacles``. ``control_period`` [s] is
+    the time one step stands for (only the ompl baseline, which follows a timed path, needs it)."""
     algorithm = settings.algorithm
+    if algorithm == "ompl":
+        from .ompl_baseline import OmplPlanner
+
+        return OmplPlanner(model, obstacles, goal, settings, control_period)
     if algorithm == "mink":
         from .mink import MinkPlanner
 

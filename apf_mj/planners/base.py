@@ -37,7 +37,11 @@ class StepInfo:
 
 @runtime_checkable
 class Planner(Protocol):
-    """The interface of every planner (apf in both implementations, apf-khatib, mink)."""
+    """The interface of every planner (apf in both implementations, apf-khatib, mink, ompl).
+
+    A planner that gives up for a reason other than a local minimum (the ompl baseline: no path)
+    may say why in an attribute ``trap_reason`` (a sentence); the episode reports it.
+    """
 
     q: np.ndarray  # the planner's joint configuration [rad], shape (njoints,)
 

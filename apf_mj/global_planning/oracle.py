@@ -1,0 +1,315 @@
+"""The feasibility oracle: is there a collision-free joint-space path from a start configuration
+to *any* arm configuration at the goal pose?
+
+1. The start must be valid (:class:`~apf_mj.global_planning.validity.ValidityChecker`, with the
+   margin), else ``infeasible``: "start in collision".
+2. The goal pose's IK solutions (every branch; none: ``infeasible``, "the goal pose has no IK
+   solution"), each joint shifted by the multiple of 2 pi nearest the start's angle that keeps it
+   within its range; the valid ones are the goal configurations (none: ``infeasible``, "no
+   collision-free goal configuration").
+3. One RRT-Connect query (OMPL) in joint space from the start to any of them (``ob.GoalStates``),
+   with the checker's states and motions, for at most ``budget`` seconds: a path is simplified
+   (OMPL's shortcutting, with the same checks), verified again edge by edge, and the answer is
+   ``feasible``; no path within the budget is ``unknown`` (not a proof of infeasibility).
+
+OMPL's random numbers are seeded from ``seed`` before any of its objects exists, so the same
+problem and seed give the same answer and path in every run and process (as long as the query
+finishes within its budget: a wall-clock budget that runs out is the one thing that differs).
+Every OMPL object lives inside :func:`plan_path` only, so nanobind reports no leaked references
+at interpreter exit.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ApfMjError
+from .validity import ValidityChecker
+
+__all__ = [
+    "ANSWERS",
+    "Feasibility",
+    "check_feasibility",
+    "goal_configurations",
+    "plan_path",
+    "require_ompl",
+    "solve",
+]
+
+#: The oracle's answers.
+ANSWERS = ("feasible", "infeasible", "unknown")
+#: Reasons of an ``infeasible`` answer.
+START_IN_COLLISION = "start in collision"
+NO_IK = "the goal pose has no IK solution"
+NO_FREE_GOAL = "no collision-free goal configuration"
+
+
+def require_ompl():
+    """OMPL's Python modules (base, geometric, util), or an ApfMjError naming the extra."""
+    try:
+        from ompl import base as ob
+        from ompl import geometric as og
+        from ompl import util as ou
+    except ImportError:
+        raise ApfMjError(
+            "global planning needs OMPL: pip install 'apf-mj[plan]' (or pip install ompl ruckig)"
+        ) from None
+    return ob, og, ou
+
+
+@dataclass
+class Feasibility:
+    """The oracle's answer for one start and goal.
+
+    Attributes:
+        answer: "feasible", "infeasible" or "unknown" (no path within the budget).
+        reason: a sentence (for "infeasible": one of the reasons in the module docstring first).
+        path: the simplified joint-space path [rad], shape (k, n), start first, a goal
+            configuration last; None unless feasible.
+        time_ms: wall time of the whole query [ms] (checks, IK, OMPL set-up, search,
+            simplification, verification; not building the checker).
+        ik_solutions: the goal pose's IK solutions.
+        goal_configurations: how many of them are valid (the query's goals).
+        margin: [m] the clearance the path keeps (see ValidityChecker).
+        seed: OMPL's seed.
+        budget: [s] the search's time limit.
+        states_checked: configurations the checker evaluated.
+        start_q: [rad] the start.
+        search_ms: [ms] of RRT-Connect's search (0 when it did not run).
+        simplify_ms: [ms] of the path's simplification (0 when it did not run).
+    """
+
+    answer: str
+    reason: str
+    path: np.ndarray | None
+    time_ms: float
+    ik_solutions: int
+    goal_configurations: int
+    margin: float
+    seed: int
+    budget: float
+    states_checked: int
+    start_q: list = field(default_factory=list)
+    search_ms: float = 0.0
+    simplify_ms: float = 0.0
+
+    @property
+    def feasible(self) -> bool:
+        return self.answer == "feasible"
+
+    def to_dict(self) -> dict:
+        """JSON-ready: the path as a list of lists (or null)."""
+        return {
+            "answer": self.answer,
+            "reason": self.reason,
+            "time_ms": self.time_ms,
+            "ik_solutions": self.ik_solutions,
+            "goal_configurations": self.goal_configurations,
+            "waypoints": 0 if self.path is None else len(self.path),
+            "margin": self.margin,
+            "seed": self.seed,
+            "budget": self.budget,
+            "states_checked": self.states_checked,
+            "search_ms": self.search_ms,
+            "simplify_ms": self.simplify_ms,
+            "start_q": list(self.start_q),
+            "path": None if self.path is None else np.asarray(self.path).tolist(),
+        }
+
+
+def _nearest_shift(value: float, reference: float, lo: float, hi: float) -> float | None:
+    """value + 2 pi k nearest ``reference`` within [lo, hi] (None: no shift fits)."""
+    two_pi = 2.0 * math.pi
+    k0 = round((reference - value) / two_pi)
+    best = None
+    for k in (k0, k0 - 1, k0 + 1, k0 - 2, k0 + 2):
+        v = value + k * two_pi
+        if lo <= v <= hi and (best is None or abs(v - reference) < abs(best - reference)):
+            best = v
+    return best
+
+
+def goal_configurations(robot, pose: np.ndarray, q_start, q_min, q_max) -> np.ndarray:
+    """Every IK solution of the flange pose ``pose`` (4x4), each joint shifted by the multiple of
+    2 pi nearest ``q_start`` within [q_min, q_max]; solutions with a joint that fits no shift
+    are dropped. Shape (k, n)."""
+    from ..ik import ik_all
+
+    sols = ik_all(pose, robot)
+    out = []
+    for s in sols:
+        row = [_nearest_shift(v, r, lo, hi) for v, r, lo, hi in zip(s, q_start, q_min, q_max)]
+        if all(v is not None for v in row):
+            out.append(row)
+    return np.array(out, dtype=float).reshape(-1, robot.njoints)
+
+
+def plan_path(
+    checker: ValidityChecker, q_start, goals, *, budget: float, seed: int, timings=None
+) -> np.ndarray | None:
+    """One RRT-Connect query from ``q_start`` to any row of ``goals`` (valid configurations),
+    within ``budget`` [s]: the simplified path (k, n), or None. Every OMPL object is local.
+    ``timings`` (a dict) receives ``search_ms`` and ``simplify_ms``."""
+    timings = {} if timings is None else timings
+    ob, og, ou = require_ompl()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    ou.RNG.setSeed(int(seed))  # before any OMPL object (each RNG is seeded when it is made)
+    n = checker.njoints
+    space = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for j in range(n):
+        bounds.setLow(j, float(checker.q_min[j]))
+        bounds.setHigh(j, float(checker.q_max[j]))
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+    si = ss.getSpaceInformation()
+
+    def state_valid(state) -> bool:
+        return checker.is_valid(state[0:n])
+
+    class Motion(ob.MotionValidator):
+        def checkMotion(self, a, b) -> bool:  # noqa: N802 (OMPL's name)
+            return checker.motion_valid(a[0:n], b[0:n])
+
+    ss.setStateValidityChecker(state_valid)
+    si.setStateValidityCheckingResolution(checker.resolution(space.getMaximumExtent()))
+    si.setMotionValidator(Motion(si))
+    start = space.allocState()
+    start[0:n] = [float(x) for x in q_start]
+    ss.setStartState(start)
+    goal = ob.GoalStates(si)
+    for g in goals:
+        st = space.allocState()
+        st[0:n] = [float(x) for x in g]
+        goal.addState(st)
+    ss.setGoal(goal)
+    ss.setPlanner(og.RRTConnect(si))
+    t0 = time.perf_counter()
+    ss.solve(float(budget))
+    timings["search_ms"] = 1000.0 * (time.perf_counter() - t0)
+    if not ss.haveExactSolutionPath():
+        return None
+    t0 = time.perf_counter()
+    ss.simplifySolution()  # OMPL's simplifyMax: vertex reduction, shortcuts, until no gain
+    timings["simplify_ms"] = 1000.0 * (time.perf_counter() - t0)
+    p = ss.getSolutionPath()
+    path = np.array([list(p.getState(i)[0:n]) for i in range(p.getStateCount())], dtype=float)
+    return path
+
+
+def solve(
+    robot,
+    goal,
+    obstacles,
+    q_start,
+    *,
+    budget: float,
+    seed: int,
+    margin: float | None = None,
+    checker: ValidityChecker | None = None,
+) -> Feasibility:
+    """The oracle's answer for ``robot`` (a Robot) from ``q_start`` [rad] to the flange pose
+    ``goal`` (a Pose) among ``obstacles``, within ``budget`` [s] of search, OMPL seeded with
+    ``seed`` (1 .. 2^31 - 1). ``checker`` (reusable, one per scene) or ``margin`` [m] sets the
+    validity checks."""
+    budget = float(budget)
+    if not (math.isfinite(budget) and budget > 0):
+        raise ValueError(f"budget: expected a number > 0 [s], got {budget!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"seed: expected a whole number, got {seed!r}")
+    seed = int(seed)
+    if not 1 <= seed <= 2**31 - 1:
+        raise ValueError(f"seed: expected a whole number in [1, {2**31 - 1}], got {seed!r}")
+    if checker is None:
+        if margin is None:
+            raise ValueError("solve: give a margin [m] or a checker")
+        checker = ValidityChecker.for_robot(robot, obstacles, margin=margin)
+    t0 = time.perf_counter()  # the query, not the checker's set-up (and kernel compilation)
+    q_start = np.asarray(q_start, dtype=float)
+    checks0 = checker.states_checked
+    n_ik = n_goals = 0
+    timings: dict = {}
+
+    def answer(kind: str, reason: str, path=None) -> Feasibility:
+        return Feasibility(
+            answer=kind,
+            reason=reason,
+            path=path,
+            time_ms=1000.0 * (time.perf_counter() - t0),
+            ik_solutions=n_ik,
+            goal_configurations=n_goals,
+            margin=checker.margin,
+            seed=seed,
+            budget=budget,
+            states_checked=checker.states_checked - checks0,
+            start_q=q_start.tolist(),
+            search_ms=timings.get("search_ms", 0.0),
+            simplify_ms=timings.get("simplify_ms", 0.0),
+        )
+
+    if not checker.is_valid(q_start):
+        if not np.all((checker.q_min <= q_start) & (q_start <= checker.q_max)):
+            why = "a joint is outside its range"
+        else:
+            bound, capsule, what = checker.nearest(q_start)
+            why = f"{capsule} is {bound:.4f} m from {what}, within the margin {checker.margin:g} m"
+        return answer("infeasible", f"{START_IN_COLLISION}: {why}")
+    if robot.ik is None:
+        raise ApfMjError(f"the oracle needs the IK of the goal pose: robot {robot.name!r} has none")
+    candidates = goal_configurations(robot, goal.matrix(), q_start, checker.q_min, checker.q_max)
+    n_ik = len(candidates)
+    if n_ik == 0:
+        return answer("infeasible", NO_IK)
+    goals = [g for g in candidates if checker.is_valid(g)]
+    n_goals = len(goals)
+    if not goals:
+        bound, capsule, what = max((checker.nearest(g) for g in candidates), key=lambda x: x[0])
+        return answer(
+            "infeasible",
+            f"{NO_FREE_GOAL}: each of the {n_ik} IK solutions has a link within the margin "
+            f"{checker.margin:g} m of an obstacle or the floor (the best: {capsule} "
+            f"{bound:.4f} m from {what})",
+        )
+    path = plan_path(checker, q_start, goals, budget=budget, seed=seed, timings=timings)
+    if path is None:
+        return answer("unknown", f"no path found within the budget of {budget:g} s")
+    if not checker.path_valid(path):  # OMPL checked it with these checks; a safety net
+        return answer("unknown", "the planner's path failed the final check")
+    return answer(
+        "feasible",
+        f"a path of {len(path)} waypoints to one of {n_goals} goal configurations",
+        path,
+    )
+
+
+def check_feasibility(
+    scenario,
+    q_start=None,
+    *,
+    start_index: int = 0,
+    budget: float | None = None,
+    seed: int | None = None,
+    margin: float | None = None,
+    checker: ValidityChecker | None = None,
+) -> Feasibility:
+    """The oracle's answer for ``scenario``'s goal from ``q_start`` (default: its start
+    ``start_index``). ``budget`` [s], ``seed`` and ``margin`` [m] default to the scenario's
+    ``planner.ompl_budget``, ``ompl_seed`` and ``ompl_margin``; ``checker`` (one per scene, to
+    reuse) overrides the margin."""
+    ps = scenario.planner
+    if q_start is None:
+        q_start = scenario.start_configurations()[start_index]
+    return solve(
+        scenario.robot_description,
+        scenario.goal,
+        scenario.obstacles,
+        q_start,
+        budget=ps.ompl_budget if budget is None else budget,
+        seed=ps.ompl_seed if seed is None else seed,
+        margin=ps.ompl_margin if margin is None else margin,
+        checker=checker,
+    )

@@ -1,0 +1,109 @@
+"""Time-parameterising a joint-space path within velocity, acceleration and jerk limits (ruckig).
+
+The planner's path is a polyline in joint space whose straight segments were checked for
+collisions, so the timed trajectory must stay on them. Each segment a -> b is followed as
+q(t) = a + s(t) (b - a), with s a one-dimensional ruckig trajectory from rest at 0 to rest at 1
+whose limits are the tightest of every joint's scaled to the segment, v_s = min_j v_j / |b_j - a_j|
+(and the same for the acceleration and the jerk): every joint then respects |v| <= v_j,
+|a| <= a_j, |j| <= j_j throughout, and the motion is exactly on the segment. Ruckig's own
+phase synchronisation does the same only while the joints' limits are in proportion, and its
+community edition has no intermediate waypoints (its Pro edition does); stopping at each waypoint
+is what keeps the motion on the checked path. The finite differences of the sampled targets are
+within the limits too (mean value theorem).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ApfMjError
+
+__all__ = ["TimedPath", "require_ruckig", "time_parameterise"]
+
+
+def require_ruckig():
+    try:
+        import ruckig
+    except ImportError:
+        raise ApfMjError(
+            "the ompl baseline needs ruckig: pip install 'apf-mj[plan]' (or pip install ruckig)"
+        ) from None
+    return ruckig
+
+
+@dataclass
+class TimedPath:
+    """A path followed in time, sampled every ``dt``.
+
+    Attributes:
+        q: joint targets [rad] at t = dt, 2 dt, ..., up to and including the end, shape (T, n);
+            the last row is the path's last waypoint exactly.
+        dt: [s] the sampling period (the control period).
+        duration: [s] of the whole motion (the sum of the segments' durations).
+        segment_durations: [s] of each segment.
+    """
+
+    q: np.ndarray
+    dt: float
+    duration: float
+    segment_durations: list
+
+    def velocities(self, q0) -> np.ndarray:
+        """Finite-difference joint speeds [rad/s] of the samples, from ``q0`` (the start)."""
+        q = np.vstack([np.asarray(q0, dtype=float)[None], self.q])
+        return np.diff(q, axis=0) / self.dt
+
+
+def time_parameterise(path, v_max, a_max, j_max, dt: float) -> TimedPath:
+    """The polyline ``path`` (k, n) [rad] as a rest-to-rest motion along each segment in turn,
+    within per-joint limits ``v_max`` [rad/s], ``a_max`` [rad/s^2], ``j_max`` [rad/s^3]
+    (scalars or (n,)), sampled every ``dt`` [s] (see the module docstring)."""
+    ruckig = require_ruckig()
+    path = np.asarray(path, dtype=float)
+    if path.ndim != 2 or len(path) < 1:
+        raise ValueError(f"path: expected an array (k >= 1, n), got shape {path.shape}")
+    n = path.shape[1]
+    limits = [np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in (v_max, a_max, j_max)]
+    for name, lim in zip(("v_max", "a_max", "j_max"), limits):
+        if not (np.all(np.isfinite(lim)) and np.all(lim > 0)):
+            raise ValueError(f"{name}: expected finite limits > 0, got {lim}")
+    if not dt > 0:
+        raise ValueError(f"dt: expected a number > 0 [s], got {dt!r}")
+    segments = []
+    durations = []
+    for a, b in zip(path[:-1], path[1:]):
+        d = b - a
+        moving = np.abs(d) > 0
+        if not moving.any():
+            continue
+        scale = [float(np.min(lim[moving] / np.abs(d[moving]))) for lim in limits]
+        otg = ruckig.Ruckig(1)
+        inp = ruckig.InputParameter(1)
+        inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
+        inp.target_position, inp.target_velocity, inp.target_acceleration = [1.0], [0.0], [0.0]
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [scale[0]], [scale[1]], [scale[2]]
+        traj = ruckig.Trajectory(1)
+        result = otg.calculate(inp, traj)
+        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+            raise ApfMjError(f"ruckig could not time a path segment: {result}")
+        segments.append((a, d, traj))
+        durations.append(float(traj.duration))
+    total = float(sum(durations))
+    ticks = max(1, int(np.ceil(total / dt - 1e-9)))
+    out = np.empty((ticks, n))
+    seg, t_start = 0, 0.0
+    for k in range(ticks):
+        t = (k + 1) * dt
+        while seg < len(segments) - 1 and t > t_start + durations[seg]:
+            t_start += durations[seg]
+            seg += 1
+        if not segments:
+            out[k] = path[-1]
+            continue
+        a, d, traj = segments[seg]
+        s = float(traj.at_time(min(t - t_start, durations[seg]))[0][0])
+        out[k] = a + min(max(s, 0.0), 1.0) * d
+    out[-1] = path[-1]
+    return TimedPath(q=out, dt=float(dt), duration=total, segment_durations=durations)
