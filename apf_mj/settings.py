@@ -32,7 +32,7 @@ __all__ = [
 
 FIELD_VARIANTS = ("radial", "literal")
 REPULSION_PROFILES = ("continuous", "paper", "firas")
-ALGORITHMS = ("apf", "apf-khatib", "mink", "ompl")
+ALGORITHMS = ("apf", "apf-khatib", "mink", "ompl", "apf-guided")
 IMPLEMENTATIONS = ("fast", "reference")
 
 _GAIN = 1e6  # upper bound of gains and thresholds: 1e308 overflows the torques
@@ -71,6 +71,11 @@ PLANNER_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "ompl_velocity_scale": (0.0, 1.0, True),  # of the robot's joint speed limits
     "ompl_acceleration": (0.0, 1000.0, True),  # [rad/s^2]
     "ompl_jerk": (0.0, 1e5, True),  # [rad/s^3]
+    "guided_k_att_joint": (0.0, 1e6, True),
+    "guided_waypoint_spacing": (0.0, 1.0, True),  # [rad]
+    "guided_advance": (0.0, 1.0, True),  # [rad]
+    "guided_handover": (0.0, 1.0, True),  # [rad]
+    "guided_max_queries": (0, 1000, False),
 }
 #: (low, high, low_excluded) of each field of SimulationSettings [s].
 SIMULATION_BOUNDS: dict[str, tuple[float, float, bool]] = {
@@ -149,6 +154,12 @@ class PlannerSettings:
     ompl_velocity_scale: float = 0.3  # joint speeds <= this fraction of robot.velocity_limits
     ompl_acceleration: float = 2.0  # [rad/s^2] per joint
     ompl_jerk: float = 20.0  # [rad/s^3] per joint
+    # apf-guided (apf_mj/planners/guided.py): the oracle's path as joint-space waypoints
+    guided_k_att_joint: float = 1.0  # k_j of the waypoint attraction T_att = k_j (q_w - q)
+    guided_waypoint_spacing: float = 0.1  # [rad] largest gap between waypoints
+    guided_advance: float = 0.05  # [rad] a waypoint this near gives way to the next
+    guided_handover: float = 0.1  # [rad] this near the path's end: Cartesian attraction again
+    guided_max_queries: int = 5  # oracle queries per episode at most
 
     def __post_init__(self):
         for f in fields(self):

@@ -81,6 +81,8 @@ def test_no_import_cycles():
         {"planner.algorithm": "apf", "planner.implementation": "reference"},
         {"planner.algorithm": "apf-khatib"},
         {"planner.algorithm": "mink"},
+        {"planner.algorithm": "ompl"},
+        {"planner.algorithm": "apf-guided"},
     ],
 )
 def test_every_planner_has_the_planner_interface(overrides, sphere_scene):

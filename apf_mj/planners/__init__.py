@@ -4,7 +4,9 @@
   numba, the default) or :mod:`.apf` ("reference", numpy: the readable one);
 * ``"apf-khatib"``: classic APF (Khatib 1985) on the same code, with FIRAS repulsion;
 * ``"mink"``: mink's differential IK with collision-avoidance constraints (:mod:`.mink`);
-* ``"ompl"``: a global RRT-Connect path, time-parameterised and followed (:mod:`.ompl_baseline`).
+* ``"ompl"``: a global RRT-Connect path, time-parameterised and followed (:mod:`.ompl_baseline`);
+* ``"apf-guided"``: the paper's APF guided by that global path where it is trapped
+  (:mod:`.guided`).
 
 All share :class:`StepInfo` and the local-minimum detector (:mod:`apf_mj.local_minimum`).
 """
@@ -20,7 +22,7 @@ from .base import Planner, PlannerField, StepInfo, field_table
 
 __all__ = ["ALGORITHMS", "Planner", "PlannerField", "StepInfo", "field_table", "make_planner"]
 
-ALGORITHMS = ("apf", "apf-khatib", "mink", "ompl")
+ALGORITHMS = ("apf", "apf-khatib", "mink", "ompl", "apf-guided")
 
 
 def make_planner(
@@ -34,6 +36,10 @@ def make_planner(
     plans for), toward the flange pose ``goal`` among ``obstacles``. ``control_period`` [s] is
     the time one step stands for (only the ompl baseline, which follows a timed path, needs it)."""
     algorithm = settings.algorithm
+    if algorithm == "apf-guided":
+        from .guided import GuidedAPFPlanner
+
+        return GuidedAPFPlanner(model, obstacles, goal, settings)
     if algorithm == "ompl":
         from .ompl_baseline import OmplPlanner
 

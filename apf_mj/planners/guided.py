@@ -1,0 +1,171 @@
+"""``apf-guided``: the paper's APF as the reactive layer, a global joint-space path as its guide.
+
+The paper calls its planner "successful in local planning as a part of global path planning" and
+leaves local minima near the goal open. Most of them are not escapable locally: the goal
+configuration on the start's IK branch touches an obstacle or the floor, and only a change of
+branch reaches the goal. This planner keeps the paper's APF step (its repulsion, weights, step
+and timing: :mod:`apf_mj.kernels.step`) and adds a global view:
+
+1. **When to ask.** At the start, when the goal's IK solution nearest the start in joint space
+   is not valid (within ``ompl_margin`` of an obstacle or the floor: a purely local method
+   converges to it and cannot occupy it), and whenever the local-minimum test of Section 3 fires
+   (while approaching the goal or while following a path), it asks the feasibility oracle
+   (:mod:`apf_mj.global_planning.oracle`: RRT-Connect to any collision-free goal configuration,
+   with the margin) for a path from where the arm is. At most ``guided_max_queries`` per episode.
+2. **Following.** The path is cut into waypoints at most ``guided_waypoint_spacing`` [rad] apart.
+   The APF step then attracts the joints toward the current waypoint, T_att = k_j (q_w - q)
+   (``guided_k_att_joint``), in place of the Cartesian attraction of Eqs. (8)-(11), with the
+   paper's repulsion unchanged (no goal fade, full steps); a waypoint within
+   ``guided_advance`` [rad] gives way to the next.
+3. **The last stretch.** Within ``guided_handover`` [rad] of the path's last configuration (a
+   valid goal configuration) the paper's Cartesian goal attraction takes over again and brings
+   the flange to the goal pose on that branch.
+4. **The escape force** (Section 3) stays: a local minimum for which the oracle finds no path
+   (``infeasible`` or ``unknown`` within ``ompl_budget``), or one past the query limit, gets the
+   paper's perpendicular escape as before.
+
+Each query is seeded ``ompl_seed + k`` (k = the query's number in the episode), so episodes are
+the same on every run and worker count, as long as each query finishes within its budget.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import mujoco
+import numpy as np
+
+from ..global_planning.oracle import goal_configurations, solve
+from ..global_planning.validity import ValidityChecker
+from ..kinematics import Kinematics
+from ..settings import PlannerSettings
+from .base import StepInfo
+from .compiled import FastAPFPlanner
+
+__all__ = ["GuidedAPFPlanner", "waypoints"]
+
+
+def waypoints(path: np.ndarray, spacing: float) -> np.ndarray:
+    """The joint-space path (k, n) with points inserted so that consecutive ones are at most
+    ``spacing`` [rad] apart (Euclidean in joint space); the given points are kept."""
+    path = np.asarray(path, dtype=float)
+    out = [path[0]]
+    for a, b in zip(path[:-1], path[1:]):
+        m = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
+        out += [a + (b - a) * (i / m) for i in range(1, m + 1)]
+    return np.array(out)
+
+
+class GuidedAPFPlanner:
+    """The ``apf-guided`` planner (see the module docstring); a
+    :class:`~apf_mj.planners.Planner`.
+
+    Attributes:
+        global_queries: oracle queries made since the last reset.
+        guided: whether the last step followed a global path.
+        last_answer: the oracle's last :class:`~apf_mj.global_planning.oracle.Feasibility`.
+    """
+
+    def __init__(self, model: mujoco.MjModel, obstacles, goal, settings: PlannerSettings):
+        self.settings = settings
+        self.apf = FastAPFPlanner(model, obstacles, goal, replace(settings, algorithm="apf"))
+        kin = Kinematics(model)
+        self.robot = kin.robot
+        self.goal = goal
+        self.obstacles = tuple(obstacles)
+        self.checker = ValidityChecker(kin, self.obstacles, margin=settings.ompl_margin)
+        self._n = self.robot.njoints
+        self.reset(np.zeros(self._n))
+
+    # -- the Planner interface ---------------------------------------------------------------
+    @property
+    def q(self) -> np.ndarray:
+        return self.apf.q
+
+    @q.setter
+    def q(self, value) -> None:
+        self.apf.q = np.asarray(value, dtype=float)
+
+    @property
+    def local_minima(self) -> int:
+        return self.apf.local_minima
+
+    @property
+    def escapes(self) -> int:
+        return self.apf.escapes
+
+    def reset(self, q0) -> None:
+        self.apf.reset(q0)
+        self._path: np.ndarray | None = None
+        self._index = 0
+        self._follow(False)
+        self.global_queries = 0
+        self.guided = False
+        self.last_answer = None
+        self.trap_reason = None
+        if self._own_branch_blocked():
+            self._plan()
+
+    def step(self) -> StepInfo:
+        self._advance()
+        info = self.apf.step()
+        if info.local_minimum and self.global_queries < self.settings.guided_max_queries:
+            if self._plan():  # a path: follow it instead of escaping
+                st = self.apf._state[0]
+                st["escape_left"] = 0
+                info.escaping = info.escape_started = info.trapped = False
+        self.guided = self._path is not None
+        return info
+
+    # -- the global layer ----------------------------------------------------------------------
+    def _own_branch_blocked(self) -> bool:
+        """Whether the goal configuration nearest the start in joint space is not valid."""
+        q = self.apf.q
+        goals = goal_configurations(
+            self.robot, self.goal.matrix(), q, self.checker.q_min, self.checker.q_max
+        )
+        if len(goals) == 0:
+            return False  # the episode's own goal check reports an unreachable goal
+        nearest = goals[int(np.argmin(np.linalg.norm(goals - q, axis=1)))]
+        return not self.checker.is_valid(nearest)
+
+    def _plan(self) -> bool:
+        """Ask the oracle for a path from the current q; follow it when there is one."""
+        s = self.settings
+        self.global_queries += 1
+        answer = solve(
+            self.robot,
+            self.goal,
+            self.obstacles,
+            self.apf.q,
+            budget=s.ompl_budget,
+            seed=s.ompl_seed + self.global_queries - 1,
+            checker=self.checker,
+        )
+        self.last_answer = answer
+        if not answer.feasible:
+            return False
+        self._path = waypoints(answer.path, s.guided_waypoint_spacing)
+        self._index = 1
+        self.apf.detector.clear()  # a new motion: the local-minimum window starts again
+        self._follow(True)
+        return True
+
+    def _advance(self) -> None:
+        """Move the waypoint along the path; hand over to the Cartesian goal at its end."""
+        if self._path is None:
+            return
+        s = self.settings
+        q = self.apf.q
+        last = len(self._path) - 1
+        while self._index < last and np.linalg.norm(self._path[self._index] - q) < s.guided_advance:
+            self._index += 1
+        if self._index == last and np.linalg.norm(self._path[last] - q) < s.guided_handover:
+            self._path = None  # the last stretch: the paper's Cartesian attraction again
+            self.apf.detector.clear()
+            self._follow(False)
+            return
+        self.apf._state[0]["subgoal"][: self._n] = self._path[self._index]
+
+    def _follow(self, on: bool) -> None:
+        self.apf._state[0]["subgoal_mode"] = 1 if on else 0

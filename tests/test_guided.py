@@ -1,0 +1,61 @@
+"""apf-guided: the paper's APF with a global path where it is trapped (Table 4 test 7)."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ompl")
+
+from apf_mj.episode import run_episode  # noqa: E402
+from apf_mj.planners import make_planner  # noqa: E402
+from apf_mj.planners.guided import GuidedAPFPlanner, waypoints  # noqa: E402
+from apf_mj.scenario import load_scenario  # noqa: E402
+from apf_mj.scene import build_scene  # noqa: E402
+
+
+def test_waypoints_keep_the_path_and_bound_the_gaps():
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.35]])
+    w = waypoints(path, 0.1)
+    assert np.allclose(w[0], path[0]) and np.allclose(w[-1], path[-1])
+    assert any(np.allclose(x, path[1]) for x in w)
+    assert np.linalg.norm(np.diff(w, axis=0), axis=1).max() <= 0.1 + 1e-12
+
+
+def test_table4_test7_is_reached_where_the_papers_apf_is_trapped():
+    """Table 4's test 7 (start 6): the paper's APF ends in a local minimum; apf-guided reaches
+    the goal in physics with zero contacts, by one global query."""
+    paper = load_scenario("paper_table4")
+    r, _ = run_episode(paper, start_index=6, mode="physics")
+    assert r.outcome == "local_minimum"
+    sc = load_scenario("paper_table4", {"planner.algorithm": "apf-guided"})
+    r, _ = run_episode(sc, start_index=6, mode="physics")
+    assert r.outcome == "reached", r.reason
+    assert r.contacts == 0 and r.floor_contacts == 0 and r.min_clearance > 0
+
+
+def test_guided_planner_asks_once_and_is_deterministic():
+    sc = load_scenario("paper_table4", {"planner.algorithm": "apf-guided"})
+    scene = build_scene(sc)
+    qs = []
+    for _ in range(2):
+        p = make_planner(scene.model, sc.obstacles, sc.goal, sc.planner)
+        assert isinstance(p, GuidedAPFPlanner)
+        p.reset(sc.start_configurations()[6])
+        traj = []
+        for _ in range(sc.planner.max_steps):
+            info = p.step()
+            traj.append(info.q)
+            if info.reached or info.trapped:
+                break
+        assert info.reached and p.global_queries == 1 and p.last_answer.feasible
+        qs.append(np.array(traj))
+    assert qs[0].shape == qs[1].shape and np.array_equal(qs[0], qs[1])
+
+
+def test_guided_is_the_papers_apf_where_that_is_not_trapped():
+    """On a problem the paper's APF solves directly, apf-guided asks nothing and steps alike."""
+    base = load_scenario("paper_gantry")
+    guided = load_scenario("paper_gantry", {"planner.algorithm": "apf-guided"})
+    a, _ = run_episode(base, mode="kinematic")
+    b, _ = run_episode(guided, mode="kinematic")
+    assert a.outcome == b.outcome == "reached" and a.steps == b.steps
+    assert np.allclose(a.final_q, b.final_q, atol=1e-12)
