@@ -155,7 +155,7 @@ class PlannerSettings:
     ompl_acceleration: float = 2.0  # [rad/s^2] per joint
     ompl_jerk: float = 20.0  # [rad/s^3] per joint
     # apf-guided (apf_mj/planners/guided.py): the oracle's path as joint-space waypoints
-    guided_k_att_joint: float = 1.0  # k_j of the waypoint attraction T_att = k_j (q_w - q)
+    guided_k_att_joint: float = 10.0  # k_j of the waypoint attraction T_att = k_j (q_w - q)
     guided_waypoint_spacing: float = 0.1  # [rad] largest gap between waypoints
     guided_advance: float = 0.05  # [rad] a waypoint this near gives way to the next
     guided_handover: float = 0.1  # [rad] this near the path's end: Cartesian attraction again

@@ -9,7 +9,8 @@ to *any* arm configuration at the goal pose?
    collision-free goal configuration").
 3. One RRT-Connect query (OMPL) in joint space from the start to any of them (``ob.GoalStates``),
    with the checker's states and motions, for at most ``budget`` seconds: a path is simplified
-   (OMPL's shortcutting, with the same checks), verified again edge by edge, and the answer is
+   (OMPL's vertex reduction and rope shortcutting, with the same checks), verified again edge
+   by edge, and the answer is
    ``feasible``; no path within the budget is ``unknown`` (not a proof of infeasibility).
 
 OMPL's random numbers are seeded from ``seed`` before any of its objects exists, so the same
@@ -194,9 +195,16 @@ def plan_path(
     if not ss.haveExactSolutionPath():
         return None
     t0 = time.perf_counter()
-    ss.simplifySolution()  # OMPL's simplifyMax: vertex reduction, shortcuts, until no gain
-    timings["simplify_ms"] = 1000.0 * (time.perf_counter() - t0)
+    # Simplification (with the same checks): random vertex reduction, then OMPL's deterministic
+    # rope shortcutting, then vertex reduction again. Measured on the 7 Table 4 starts and 10
+    # sweep_gantry problems: joint-space length 5.5 rad (mean) in 6.8 ms (p50), where OMPL's
+    # simplifyMax (reduce and shortcut until no gain) gave 6.9 rad in 14.9 ms.
     p = ss.getSolutionPath()
+    simplifier = ss.getPathSimplifier()
+    simplifier.reduceVertices(p)
+    simplifier.ropeShortcutPath(p)
+    simplifier.reduceVertices(p)
+    timings["simplify_ms"] = 1000.0 * (time.perf_counter() - t0)
     path = np.array([list(p.getState(i)[0:n]) for i in range(p.getStateCount())], dtype=float)
     return path
 
