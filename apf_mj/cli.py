@@ -255,9 +255,19 @@ def _print_summary(summary: dict) -> None:
             continue
         lo, hi = s["success_ci95"]
         p5 = s["min_clearance_m"]["p5"]
+        if s.get("success_feasible_rate") is not None:
+            flo, fhi = s["success_feasible_ci95"]
+            feasible = (
+                f"{s['success_feasible_rate']:.1%} [{flo:.1%}, {fhi:.1%}] of {s['feasible']} "
+                "feasible"
+            )
+        elif s.get("labelled"):
+            feasible = "no feasible episode"
+        else:
+            feasible = "no feasibility labels"
         print(
             f"  {label}: success {s['success_rate']:.1%} [{lo:.1%}, {hi:.1%}] of {s['valid']} "
-            f"valid episodes, collisions {s['collision']}, min clearance p5 "
+            f"valid episodes, {feasible}, collisions {s['collision']}, min clearance p5 "
             f"{'-' if p5 is None else f'{p5:.4f} m'}"
         )
 

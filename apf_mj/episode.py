@@ -140,6 +140,7 @@ class EpisodeResult:
     wall_time: float  # [s]
     start_q: list = field(metadata={"per_joint": True})
     final_q: list = field(metadata={"per_joint": True})
+    global_queries: int = 0  # global (oracle) queries the planner made (apf-guided; else 0)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -283,6 +284,7 @@ def run_episode(
             wall_time=time.perf_counter() - t_wall,
             start_q=q0.tolist(),
             final_q=data.qpos[adr].tolist(),
+            global_queries=int(getattr(planner, "global_queries", 0)) if planner else 0,
         ), traj
 
     def sense(target) -> None:

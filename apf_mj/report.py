@@ -6,6 +6,12 @@ flagged as a bug),
 the outcome breakdown, percentiles of minimum clearance, steps and path length, planner step
 time, and local-minimum escapes. Episodes whose start was already in collision, or whose goal
 was unusable, are counted in the breakdown but left out of the success rate ("valid" episodes).
+
+Beside it, the success rate over *feasible* episodes: rows whose feasibility label (the column
+``feasible``, the oracle's answer for the problem, the same for every variant) is
+``"feasible"``, with its Wilson interval and the counts of ``infeasible`` and ``unknown`` rows
+(and of unlabelled ones: OMPL missing, or a label that failed). Then time to goal (``sim_time``
+of reached episodes) and global queries per episode.
 """
 
 from __future__ import annotations
@@ -67,6 +73,27 @@ def _touched(row: dict) -> bool:
     return float(row.get("contacts") or 0) > 0 or float(row.get("floor_contacts") or 0) > 0
 
 
+def _feasibility(rs: list[dict]) -> dict:
+    """The feasibility part of a variant's summary (rows labelled by the oracle)."""
+    labels = Counter(r.get("feasible") or "" for r in rs)
+    feasible = [r for r in rs if r.get("feasible") == "feasible"]
+    ok = [r for r in feasible if r["outcome"] == "reached"]
+    lo, hi = wilson_interval(len(ok), len(feasible))
+    return {
+        "labelled": len(rs) - labels.get("", 0),
+        "feasible": len(feasible),
+        "infeasible": labels.get("infeasible", 0),
+        "unknown": labels.get("unknown", 0),
+        "unlabelled": labels.get("", 0),
+        "success_feasible": len(ok),
+        "success_feasible_rate": len(ok) / len(feasible) if feasible else None,
+        "success_feasible_ci95": [lo, hi],
+        "failed_feasible_outcomes": dict(
+            Counter(r["outcome"] for r in feasible if r["outcome"] != "reached")
+        ),
+    }
+
+
 def summarize(rows: list[dict]) -> dict:
     """The statistics of episodes.csv rows, per variant."""
     variants: dict[str, list[dict]] = {}
@@ -100,6 +127,9 @@ def summarize(rows: list[dict]) -> dict:
             "min_clearance_m": _pct(_num(valid, "min_clearance")),
             "steps_to_goal": _pct(_num(ok, "steps")),
             "path_length_m": _pct(_num(ok, "path_length")),
+            "time_to_goal_s": _pct(_num(ok, "sim_time")),
+            "global_queries_mean": _mean(_num(valid, "global_queries")),
+            **_feasibility(rs),
             "planner_step_us": {
                 "p50": float(np.median(_num(valid, "planner_step_us_p50")))
                 if len(_num(valid, "planner_step_us_p50"))
@@ -117,6 +147,10 @@ def summarize(rows: list[dict]) -> dict:
 
 def _f(x, fmt="{:.3f}"):
     return "-" if x is None else fmt.format(x)
+
+
+def _labels_cell(s: dict) -> str:
+    return f"{s['infeasible']} / {s['unknown']} / {s['unlabelled']}"
 
 
 def _markdown(summary: dict, meta: dict, problems: list[str] = ()) -> str:
@@ -140,6 +174,12 @@ def _markdown(summary: dict, meta: dict, problems: list[str] = ()) -> str:
         ("episodes (rows)", lambda s: str(s["episodes"])),
         ("valid episodes", lambda s: str(s["valid"])),
         ("success rate [95 % CI]", lambda s: ci(s, "success_rate", "success_ci95")),
+        ("feasible episodes (oracle)", lambda s: str(s["feasible"])),
+        (
+            "success rate over feasible [95 % CI]",
+            lambda s: ci(s, "success_feasible_rate", "success_feasible_ci95"),
+        ),
+        ("infeasible / unknown / unlabelled", _labels_cell),
         ("collision rate [95 % CI]", lambda s: ci(s, "collision_rate", "collision_ci95")),
         ("successes with a contact (bug)", lambda s: str(s["success_with_contact"])),
     ]
@@ -150,6 +190,7 @@ def _markdown(summary: dict, meta: dict, problems: list[str] = ()) -> str:
         ("min clearance [m] p5 / p50 / p95", lambda s: pct(s, "min_clearance_m", "{:.3f}")),
         ("steps to goal p5 / p50 / p95", lambda s: pct(s, "steps_to_goal", "{:.0f}")),
         ("path length [m] p5 / p50 / p95", lambda s: pct(s, "path_length_m", "{:.3f}")),
+        ("time to goal [s] p5 / p50 / p95", lambda s: pct(s, "time_to_goal_s", "{:.2f}")),
         (
             "planner step p50 / p98 [us]",
             lambda s: (
@@ -158,6 +199,7 @@ def _markdown(summary: dict, meta: dict, problems: list[str] = ()) -> str:
             ),
         ),
         ("local minima per episode (mean)", lambda s: _f(s["local_minima_mean"], "{:.2f}")),
+        ("global queries per episode (mean)", lambda s: _f(s["global_queries_mean"], "{:.2f}")),
         ("episodes with escapes", lambda s: str(s["episodes_with_escapes"])),
         ("successes after an escape", lambda s: str(s["successes_after_escape"])),
     ]
@@ -178,13 +220,24 @@ def _markdown(summary: dict, meta: dict, problems: list[str] = ()) -> str:
         )
     else:
         lines.append("No episode reported success with a MuJoCo contact.")
+    if not any(s["labelled"] for s in summary.values()):
+        lines += [
+            "",
+            "**Feasibility labels are missing** (the `feasible` column is empty: the sweep ran "
+            "without OMPL, `pip install 'apf-mj[plan]'`, or before labels existed): no success "
+            "rate over feasible episodes.",
+        ]
     if problems:
         lines += ["", "**Data problems** (these lines were left out; a resume repairs them):", ""]
         lines += [f"- {p}" for p in problems]
     lines += [
         "",
         "Success and collision rates are over valid episodes (start free of contact, "
-        "goal reachable). Intervals are 95 % Wilson score intervals.",
+        "goal reachable). The success rate over feasible episodes is over the rows the "
+        "feasibility oracle labelled `feasible` (a collision-free path with the base scenario's "
+        "`ompl_margin` exists; the same label for every variant). Time to goal is the simulated "
+        "time of reached episodes (with the settling time in physics). Intervals are 95 % "
+        "Wilson score intervals.",
         "",
     ]
     return "\n".join(lines)

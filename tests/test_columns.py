@@ -1,5 +1,5 @@
-"""The results CSV's header follows from the episode result's fields (``EpisodeResult``), and
-stays the header the shipped sweeps have always had."""
+"""The results CSV's header follows from the episode result's fields (``EpisodeResult``) and the
+problem's feasibility label (``FEASIBILITY_COLUMNS``), and changes only deliberately."""
 
 from __future__ import annotations
 
@@ -7,23 +7,32 @@ import dataclasses
 
 from apf_mj.episode import EpisodeResult
 from apf_mj.sweep import TIMING_COLUMNS, columns, load_sweep
+from apf_mj.sweep.rows import FEASIBILITY_COLUMNS
 
-#: ``columns(load_sweep("sweep_sphere"))`` as the hand-written list gave it before the columns
-#: were derived from EpisodeResult: the header (in a results folder's fingerprint) is unchanged.
+#: ``columns(load_sweep("sweep_sphere"))``. Until the global-planning work (issue 11) this was
+#: the hand-written list from before the columns were derived from EpisodeResult. That work
+#: changed it on purpose, in two places: the problem's feasibility label (``feasible``,
+#: ``feasible_reason``, ``feasible_ms``) after the start configuration, and the new
+#: EpisodeResult field ``global_queries`` at the end. The header is part of a results folder's
+#: fingerprint, so folders written before refuse to resume (exit 2, "columns" named).
 SWEEP_SPHERE_HEADER = (
     "episode variant variant_label start_index task_rows goal_x goal_y goal_z goal_qw "
     "goal_qx goal_qy goal_qz obstacle0_type obstacle0_center_x obstacle0_center_y "
     "obstacle0_center_z obstacle0_radius draws problem_note start_q1 start_q2 start_q3 "
-    "start_q4 start_q5 start_q6 outcome reason steps sim_time final_position_error "
+    "start_q4 start_q5 start_q6 feasible feasible_reason feasible_ms outcome reason steps "
+    "sim_time final_position_error "
     "final_orientation_error contacts contact_steps first_contact_time floor_contacts "
     "min_clearance min_clearance_link max_tracking_error local_minima escapes path_length "
     "planner_step_us_p50 planner_step_us_p98 planner_step_us_mean planner_step_us_max "
-    "wall_time final_q1 final_q2 final_q3 final_q4 final_q5 final_q6"
+    "wall_time final_q1 final_q2 final_q3 final_q4 final_q5 final_q6 global_queries"
 ).split()
 
 
-def test_sweep_sphere_header_is_unchanged():
+def test_sweep_sphere_header():
+    """The header changed deliberately with the feasibility label and ``global_queries`` (see
+    SWEEP_SPHERE_HEADER); any other change fails here."""
     assert columns(load_sweep("sweep_sphere")) == SWEEP_SPHERE_HEADER
+    assert set(FEASIBILITY_COLUMNS) <= set(SWEEP_SPHERE_HEADER)
 
 
 def test_every_result_field_is_a_column():

@@ -389,7 +389,11 @@ OPTION_CASES = {
     "feasible budget 0": (["feasible", "paper_gantry", "--budget", "0"], (), 2),
     "feasible seed 0": (["feasible", "paper_gantry", "--seed", "0"], (), 2),
     "feasible start out of range": (["feasible", "paper_gantry", "--start", "9"], (), 2),
-    "feasible huge margin": (["feasible", "paper_gantry", "--set", "planner.ompl_margin=5.0"], (), 2),
+    "feasible huge margin": (
+        ["feasible", "paper_gantry", "--set", "planner.ompl_margin=5.0"],
+        (),
+        2,
+    ),
 }
 
 

@@ -56,11 +56,19 @@ def _stable(rows):
     return {_key(r): {k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows}
 
 
+SHIPPED_ALGORITHMS = ["apf", "apf", "apf-khatib", "mink", "apf-guided", "ompl"]
+
+
 def test_shipped_sweeps_load():
-    for name in ("sweep_gantry", "sweep_sphere", "sweep_ik_branches"):
+    """The four local planners first (their variant numbers 0-3 as before), then the global
+    ones; the escape is off in variant 1 only."""
+    for name in ("sweep_gantry", "sweep_sphere", "sweep_ik_branches", "sweep_bore"):
         s = load_sweep(name)
-        assert s.episodes >= 80 and len(s.variants) == 4
-        assert [v.get("algorithm") for v in s.variants] == ["apf", "apf", "apf-khatib", "mink"]
+        assert s.episodes >= 80 and len(s.variants) == 6
+        assert [v.get("algorithm") for v in s.variants] == SHIPPED_ALGORITHMS
+        assert [v.get("escape", True) for v in s.variants] == [True, False, *[True] * 4]
+    bore = load_sweep("sweep_bore")
+    assert bore.episodes == 200 and bore.base.name == "paper_gantry" and bore.reject_collisions
 
 
 @pytest.mark.parametrize(
@@ -142,6 +150,57 @@ def test_rows_identical_across_worker_counts(tmp_path, sweep_file):
     run_sweep(sweep_file, tmp_path / "w3", workers=1, episodes=3, progress=False)
     r3 = _stable(read_rows(tmp_path / "w3" / "episodes.csv"))
     assert all(r3[k] == _stable(r1)[k] for k in r3) and len(r3) == 6
+
+
+GUIDED_SWEEP = f"""
+name = "tg"
+base = "{SCENARIO_DIR / "paper_gantry.toml"}"
+episodes = 3
+seed = 5
+mode = "kinematic"
+
+[start]
+q_low = ["4*pi/3 - 0.3", "-pi/2 - 0.3", -0.3, -0.3, "pi - 0.3", -0.5]
+q_high = ["4*pi/3 + 0.3", "-pi/2 + 0.3", 0.3, 0.3, "pi + 0.3", 0.5]
+
+[goal]
+position_low = [0.55, 0.38, 0.06]
+position_high = [0.75, 0.50, 0.20]
+euler_zyx_low = [0.79, -0.67, 1.66]
+euler_zyx_high = [1.39, -0.07, 2.26]
+
+[[variant]]
+algorithm = "apf"
+max_steps = 1500
+
+[[variant]]
+algorithm = "apf-guided"
+max_steps = 1500
+"""
+
+
+def test_feasibility_labels_and_guided_rows_identical_across_worker_counts(tmp_path):
+    """apf and apf-guided on the gantry: the same rows with 1 and 2 workers (timing columns
+    aside), the feasibility label included; the label is the problem's, the same for both
+    variants."""
+    pytest.importorskip("ompl")
+    from apf_mj.sweep.rows import FEASIBILITY_COLUMNS
+
+    p = tmp_path / "g.toml"
+    p.write_text(GUIDED_SWEEP)
+    run_sweep(p, tmp_path / "w1", workers=1, progress=False)
+    run_sweep(p, tmp_path / "w2", workers=2, progress=False)
+    r1 = read_rows(tmp_path / "w1" / "episodes.csv")
+    r2 = read_rows(tmp_path / "w2" / "episodes.csv")
+    assert len(r1) == len(r2) == 6 and _stable(r1) == _stable(r2)
+    assert "feasible_ms" in TIMING_COLUMNS
+    by_key = _stable(r1)
+    for i in range(3):
+        a, b = by_key[(i, 0, 0)], by_key[(i, 1, 0)]
+        assert a["feasible"] in ("feasible", "infeasible", "unknown") and a["feasible_reason"]
+        assert all(a[c] == b[c] for c in FEASIBILITY_COLUMNS if c != "feasible_ms")
+        assert a["global_queries"] == "0" and int(b["global_queries"]) >= 0
+    assert all(float(r["feasible_ms"]) > 0 for r in r1)
 
 
 def test_ray_rows_equal_the_process_pool(tmp_path, sweep_file):
@@ -354,3 +413,59 @@ def test_report_of_a_variant_with_only_error_rows(tmp_path):
         s = write_report(tmp_path)["v"]
     assert s["success_rate"] == 0.0 and s["outcomes"]["error"] == 3
     assert s["local_minima_mean"] is None
+
+
+def test_summary_over_feasible_episodes(tmp_path):
+    """Success over the rows labelled feasible, with the infeasible / unknown / unlabelled counts;
+    time to goal and global queries; a report without labels says they are missing."""
+    rows = [
+        _reached_row(i, feasible="feasible", sim_time="2.0", global_queries="1") for i in range(3)
+    ]
+    rows += [_reached_row(3, outcome="local_minimum", feasible="feasible", global_queries="3")]
+    rows += [_reached_row(4, outcome="local_minimum", feasible="infeasible")]
+    rows += [_reached_row(5, outcome="step_budget", feasible="unknown")]
+    rows += [_reached_row(6, outcome="step_budget", feasible="")]
+    s = summarize(rows)["v"]
+    assert (s["feasible"], s["infeasible"], s["unknown"], s["unlabelled"]) == (4, 1, 1, 1)
+    assert s["success_feasible"] == 3 and s["success_feasible_rate"] == 0.75
+    assert s["success_feasible_ci95"] == list(wilson_interval(3, 4))
+    assert s["failed_feasible_outcomes"] == {"local_minimum": 1}
+    assert s["time_to_goal_s"]["p50"] == 2.0
+    assert s["global_queries_mean"] == 1.5  # over the rows that have the column
+    import csv
+
+    unlabelled = [_reached_row(i) for i in range(2)]
+    with open(tmp_path / "episodes.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(unlabelled[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(unlabelled)
+    s = write_report(tmp_path, plots=False)["v"]
+    assert s["labelled"] == 0 and s["success_feasible_rate"] is None
+    assert s["global_queries_mean"] is None
+    assert "Feasibility labels are missing" in (tmp_path / "report.md").read_text()
+
+
+def test_labels_without_ompl_or_failing(tmp_path, sweep_file, monkeypatch):
+    """Without OMPL the feasibility cells stay empty; a label that raises leaves ``feasible``
+    empty with the error as its reason, and the episode's row is kept."""
+    import apf_mj.global_planning.oracle as oracle
+    import apf_mj.sweep.backends as backends
+
+    monkeypatch.setattr(backends, "_CACHE", {})  # no labels kept from an earlier test
+    monkeypatch.setattr(backends, "_ompl_installed", lambda: False)
+    run_sweep(sweep_file, tmp_path / "none", workers=1, episodes=1, progress=False)
+    rows = read_rows(tmp_path / "none" / "episodes.csv")
+    assert rows and all(r["feasible"] == r["feasible_reason"] == "" for r in rows)
+    assert all(r["outcome"] != "error" for r in rows)
+    monkeypatch.setattr(backends, "_ompl_installed", lambda: True)
+
+    def boom(*a, **kw):
+        raise RuntimeError("no oracle today")
+
+    monkeypatch.setattr(oracle, "solve", boom)
+    monkeypatch.setattr(backends, "_CACHE", {})
+    run_sweep(sweep_file, tmp_path / "fail", workers=1, episodes=1, progress=False)
+    rows = read_rows(tmp_path / "fail" / "episodes.csv")
+    assert rows and all(r["feasible"] == "" for r in rows)
+    assert all(r["feasible_reason"] == "RuntimeError: no oracle today" for r in rows)
+    assert all(r["outcome"] != "error" for r in rows)

@@ -4,7 +4,10 @@ in this process (:func:`serial_backend`), on a local process pool (:func:`proces
 Ray (:func:`ray_backend`).
 
 A worker holds the sweep itself (handed over once, not re-read from a path that may have
-changed), keyed by its fingerprint, with a collision checker and the scenes it compiled. A task
+changed), keyed by its fingerprint, with a collision checker, the scenes it compiled, one
+validity checker per scene (for the rows' feasibility labels: :func:`_label`) and the labels it
+computed (a problem's label is the same for every variant, so a worker labels each start once). A
+task
 that raises is an ``error`` row; a worker that dies loses only the task it was running, recorded
 as an error row (:data:`~apf_mj.sweep.rows.WORKER_DIED`) that the next resume runs again. The
 backends look :func:`run_task` up in this module when they run a task.
@@ -23,7 +26,7 @@ from ..errors import ApfMjError
 from ..scenario import Scenario
 from .file import Sweep
 from .problems import _Checker, problem
-from .rows import WORKER_DIED, error_rows, result_cells
+from .rows import WORKER_DIED, error_rows, feasibility_cells, result_cells
 
 __all__ = [
     "process_backend",
@@ -48,13 +51,77 @@ def _scene_for(sc: Scenario):
     """Compile a scene once per distinct set of obstacles in this process."""
     from ..scene import build_scene
 
-    key = repr((sc.obstacles, sc.simulation))
+    key = _scene_key(sc)
     scenes = _CACHE.setdefault("scenes", {})
     if key not in scenes:
         if len(scenes) > 64:
             scenes.clear()
         scenes[key] = build_scene(sc)
     return scenes[key]
+
+
+def _scene_key(sc: Scenario) -> str:
+    return repr((sc.obstacles, sc.simulation))
+
+
+def _ompl_installed() -> bool:
+    """Whether OMPL's Python modules import (once per process)."""
+    if "ompl" not in _CACHE:
+        from ..global_planning.oracle import require_ompl
+
+        try:
+            require_ompl()
+            _CACHE["ompl"] = True
+        except ApfMjError:
+            _CACHE["ompl"] = False
+    return _CACHE["ompl"]
+
+
+def _validity_checker(sc: Scenario, scene):
+    """One validity checker per scene, with the base scenario's margin (the label's)."""
+    from ..global_planning.validity import ValidityChecker
+    from ..kinematics import Kinematics
+
+    margin = _CACHE["sweep"].base.planner.ompl_margin
+    key = _scene_key(sc)
+    checkers = _CACHE.setdefault("checkers", {})
+    if key not in checkers:
+        if len(checkers) > 64:
+            checkers.clear()
+        checkers[key] = ValidityChecker(Kinematics(scene.model), sc.obstacles, margin=margin)
+    return checkers[key]
+
+
+def _label(i: int, k: int, sc: Scenario, scene, q0) -> dict:
+    """The feasibility cells of problem ``i``'s start ``k`` (configuration ``q0``): the oracle's
+    answer with the base scenario's ``ompl_budget``, ``ompl_seed`` and ``ompl_margin``, the same
+    for every variant (computed once per worker and kept); empty without OMPL; a label that
+    raises has an empty ``feasible`` and the error as its reason, never an error row."""
+    if not _ompl_installed():
+        return {}
+    labels = _CACHE.setdefault("labels", {})
+    if (i, k) in labels:
+        return labels[(i, k)]
+    from ..global_planning.oracle import solve
+
+    base = _CACHE["sweep"].base.planner
+    try:
+        answer = solve(
+            sc.robot_description,
+            sc.goal,
+            sc.obstacles,
+            q0,
+            budget=base.ompl_budget,
+            seed=base.ompl_seed,
+            checker=_validity_checker(sc, scene),
+        )
+        cells = feasibility_cells(answer)
+    except Exception as exc:  # noqa: BLE001 - a label that fails is said, the row stays
+        cells = feasibility_cells(error=f"{type(exc).__name__}: {exc}")
+    if len(labels) > 4096:
+        labels.clear()
+    labels[(i, k)] = cells
+    return cells
 
 
 def run_task(key: str, i: int, v: int) -> list[dict]:
@@ -88,6 +155,7 @@ def run_task(key: str, i: int, v: int) -> list[dict]:
             "task_rows": len(starts),
             **params,
             **{f"start_q{j + 1}": float(x) for j, x in enumerate(q0)},
+            **_label(i, k, sc, scene, q0),
         }
         try:
             result, _ = run_episode(sc, q0, start_index=k, mode=sweep.mode, scene=scene)
