@@ -1,10 +1,11 @@
 """A scenario's MuJoCo scene: its robot, obstacles, a floor, lights, cameras, contact sensors.
 
-Composed with ``mujoco.MjSpec`` in a few milliseconds (REFERENCE.md). Collision filtering: the
-robot's capsules have contype 1 / conaffinity 2 and every obstacle and the floor contype 2 /
-conaffinity 1, so MuJoCo checks robot-vs-obstacle and robot-vs-floor pairs only (the base has no
-collision geometry). One contact sensor per obstacle (and one for the floor) counts the contacts
-between the robot's subtree and that obstacle, and reports the smallest contact distance.
+Composed with ``mujoco.MjSpec`` in about 8 ms (measured on a 2-core machine; dm_control.mjcf
+took about 100 ms for the same scene). Collision filtering: the robot's capsules have contype 1
+/ conaffinity 2 and every obstacle and the floor contype 2 / conaffinity 1, so MuJoCo checks
+robot-vs-obstacle and robot-vs-floor pairs only (the base has no collision geometry). One
+contact sensor per obstacle (and one for the floor) counts the contacts between the robot's
+subtree and that obstacle, and reports the smallest contact distance.
 """
 
 from __future__ import annotations

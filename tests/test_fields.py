@@ -81,8 +81,8 @@ def test_gantry_force_grows_toward_the_gantry(region, local, away):
 
 
 def test_literal_eq20_is_asymmetric_as_printed():
-    """Eq. (20) literally: near the -x wall the x push points toward that wall (REFERENCE.md),
-    and on the y = 0 line it still pushes along y. The radial field does neither."""
+    """Eq. (20) literally: near the -x wall the x push points toward that wall (F_x = -k/0.9 at
+    X = -0.4), and on the y = 0 line it still pushes along y. The radial field does neither."""
     lit, rad = LiteralGantryField(GANTRY), RadialGantryField(GANTRY)
     p = _local(-0.4, 0.0, 0.0)
     f_lit = _force(lit, p) @ GANTRY.rotation

@@ -12,13 +12,13 @@ distance from the axis, R the bore radius:
 3. outside, inside the extension (|Z| > L/2, r < R): |dX| from Eq. (23), F has Eq. (20)'s x, y
    components and Eq. (21)'s z component (Eq. 24).
 
-``LiteralGantryField`` evaluates Eqs. (20), (21), (24) as printed. Their x and y components are
-not symmetric about the axis: a point near the wall at X = -0.4 (R = 0.5) gets
-F_x = -k/0.9 < 0, toward the wall it is near, and a point at Y = 0 still gets a y push
-(REFERENCE.md). Distances are measured from the link's surface, so the literal formulas see a
-bore shrunk by the capsule radius (R - rho) and faces moved out by it. The paper has no formula
-for points beyond the outer wall or inside the material: there the literal field falls back to
-the radial one.
+``LiteralGantryField`` evaluates Eqs. (20), (21), (24) as printed. Their x and y components are not
+symmetric about the axis: a point near the wall at X = -0.4 (R = 0.5) gets F_x = -k/0.9 < 0, toward
+the wall it is near, and a point at Y = 0 still gets a y push (evaluated here and tested in
+tests/test_fields.py). Distances are measured from the link's surface, so the literal formulas see a
+bore shrunk by the capsule radius (R - rho) and faces moved out by it. The paper has no formula for
+points beyond the outer wall or inside the material: there the literal field falls back to the
+radial one.
 
 ``RadialGantryField`` keeps the paper's magnitude k/|dX| (the |dX| of Eqs. 19, 22, 23, i.e. the
 exact clearance) and points from the nearest point of the true hollow cylinder toward the critical
