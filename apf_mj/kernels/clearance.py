@@ -8,19 +8,15 @@ from . import njit
 from .geometry import distance
 from .kinematics import fk
 
-__all__ = ["sample_points", "sampled_clearance"]
+__all__ = ["capsule_ends", "sample_points", "sampled_clearance"]
 
 
 @njit
-def sample_points(rot, org, capsules, samples, pts):
-    """World positions [m] of the capsule-axis samples (CapsuleSamples.points) into pts (m, 3).
-
-    ``capsules``: :data:`~apf_mj.kernels.layout.CAPSULE` array; ``samples``:
-    :data:`~apf_mj.kernels.layout.SAMPLE` array.
-    """
-    ncap = capsules.shape[0]
-    ends = np.empty((ncap, 2, 3))
-    for c in range(ncap):
+def capsule_ends(rot, org, capsules, ends):
+    """World end points [m] of every capsule axis (``capsules``: a
+    :data:`~apf_mj.kernels.layout.CAPSULE` array) from the frames ``rot``, ``org`` of
+    :func:`~apf_mj.kernels.kinematics.fk`, into ends (ncap, 2, 3)."""
+    for c in range(capsules.shape[0]):
         cap = capsules[c]
         f = cap.frame
         for k in range(3):
@@ -36,6 +32,16 @@ def sample_points(rot, org, capsules, samples, pts):
                 + rot[f, k, 1] * cap.p1[1]
                 + rot[f, k, 2] * cap.p1[2]
             )
+
+
+@njit
+def sample_points(rot, org, capsules, samples, pts):
+    """World positions [m] of the capsule-axis samples (CapsuleSamples.points) into pts (m, 3).
+
+    ``samples``: a :data:`~apf_mj.kernels.layout.SAMPLE` array.
+    """
+    ends = np.empty((capsules.shape[0], 2, 3))
+    capsule_ends(rot, org, capsules, ends)
     for i in range(samples.shape[0]):
         s = samples[i]
         for k in range(3):

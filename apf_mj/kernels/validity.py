@@ -26,6 +26,7 @@ import numpy as np
 
 from ..obstacles import Floor
 from . import njit
+from .clearance import capsule_ends
 from .geometry import KIND_INDEX, distance
 from .kinematics import fk
 
@@ -40,22 +41,7 @@ __all__ = ["clearance_bound", "motion_steps", "motion_valid", "pair_bounds"]
 def _ends(joints, capsules, q, rot, org, ends):
     """World end points of every capsule axis at q into ends (ncap, 2, 3)."""
     fk(joints, q, rot, org)
-    for c in range(capsules.shape[0]):
-        cap = capsules[c]
-        f = cap.frame
-        for k in range(3):
-            ends[c, 0, k] = (
-                org[f, k]
-                + rot[f, k, 0] * cap.p0[0]
-                + rot[f, k, 1] * cap.p0[1]
-                + rot[f, k, 2] * cap.p0[2]
-            )
-            ends[c, 1, k] = (
-                org[f, k]
-                + rot[f, k, 0] * cap.p1[0]
-                + rot[f, k, 1] * cap.p1[1]
-                + rot[f, k, 2] * cap.p1[2]
-            )
+    capsule_ends(rot, org, capsules, ends)
 
 
 @njit
