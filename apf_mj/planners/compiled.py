@@ -62,6 +62,20 @@ class FastAPFPlanner:
         self.detector.clear()
         self.steps = 0
 
+    def set_subgoal(self, q_subgoal) -> None:
+        """Attract the joints toward ``q_subgoal`` [rad] (apf-guided's waypoints) instead of the
+        flange goal, from the next step on; None: back to the Cartesian goal (Eqs. 8-11)."""
+        st = self._state[0]
+        if q_subgoal is None:
+            st["subgoal_mode"] = 0
+            return
+        st["subgoal"][: len(self.q)] = q_subgoal
+        st["subgoal_mode"] = 1
+
+    def cancel_escape(self) -> None:
+        """Stop the escape force now (apf-guided follows a global path instead)."""
+        self._state[0]["escape_left"] = 0
+
     @property
     def local_minima(self) -> int:
         return int(self._state[0]["local_minima"])

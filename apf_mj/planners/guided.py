@@ -98,7 +98,7 @@ class GuidedAPFPlanner:
         self.apf.reset(q0)
         self._path: np.ndarray | None = None
         self._index = 0
-        self._follow(False)
+        self.apf.set_subgoal(None)
         self.global_queries = 0
         self.guided = False
         self.last_answer = None
@@ -111,8 +111,7 @@ class GuidedAPFPlanner:
         info = self.apf.step()
         if info.local_minimum and self.global_queries < self.settings.guided_max_queries:
             if self._plan():  # a path: follow it instead of escaping
-                st = self.apf._state[0]
-                st["escape_left"] = 0
+                self.apf.cancel_escape()
                 info.escaping = info.escape_started = info.trapped = False
         self.guided = self._path is not None
         return info
@@ -148,7 +147,7 @@ class GuidedAPFPlanner:
         self._path = waypoints(answer.path, s.guided_waypoint_spacing)
         self._index = 1
         self.apf.detector.clear()  # a new motion: the local-minimum window starts again
-        self._follow(True)
+        self.apf.set_subgoal(self._path[self._index])
         return True
 
     def _advance(self) -> None:
@@ -163,9 +162,6 @@ class GuidedAPFPlanner:
         if self._index == last and np.linalg.norm(self._path[last] - q) < s.guided_handover:
             self._path = None  # the last stretch: the paper's Cartesian attraction again
             self.apf.detector.clear()
-            self._follow(False)
+            self.apf.set_subgoal(None)
             return
-        self.apf._state[0]["subgoal"][: self._n] = self._path[self._index]
-
-    def _follow(self, on: bool) -> None:
-        self.apf._state[0]["subgoal_mode"] = 1 if on else 0
+        self.apf.set_subgoal(self._path[self._index])
