@@ -30,12 +30,13 @@ the same on every run and worker count, as long as each query finishes within it
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import replace
 
 import mujoco
 import numpy as np
 
-from ..global_planning.oracle import goal_configurations, solve
+from ..global_planning.oracle import START_IN_COLLISION, Feasibility, goal_configurations, solve
 from ..global_planning.validity import ValidityChecker
 from ..kinematics import Kinematics
 from ..settings import PlannerSettings
@@ -43,6 +44,8 @@ from .base import StepInfo
 from .compiled import FastAPFPlanner
 
 __all__ = ["GuidedAPFPlanner", "waypoints"]
+
+HISTORY = 2000  # planner steps remembered for the way back into the margin (16 s at 125 Hz)
 
 
 def waypoints(path: np.ndarray, spacing: float) -> np.ndarray:
@@ -96,6 +99,7 @@ class GuidedAPFPlanner:
 
     def reset(self, q0) -> None:
         self.apf.reset(q0)
+        self._history: deque = deque([self.apf.q.copy()], maxlen=HISTORY)
         self._path: np.ndarray | None = None
         self._index = 0
         self.apf.set_subgoal(None)
@@ -109,6 +113,7 @@ class GuidedAPFPlanner:
     def step(self) -> StepInfo:
         self._advance()
         info = self.apf.step()
+        self._history.append(self.apf.q.copy())
         if info.local_minimum and self.global_queries < self.settings.guided_max_queries:
             if self._plan():  # a path: follow it instead of escaping
                 self.apf.cancel_escape()
@@ -128,23 +133,45 @@ class GuidedAPFPlanner:
         nearest = goals[int(np.argmin(np.linalg.norm(goals - q, axis=1)))]
         return not self.checker.is_valid(nearest)
 
-    def _plan(self) -> bool:
-        """Ask the oracle for a path from the current q; follow it when there is one."""
+    def _query(self, q) -> Feasibility:
         s = self.settings
         self.global_queries += 1
-        answer = solve(
+        self.last_answer = solve(
             self.robot,
             self.goal,
             self.obstacles,
-            self.apf.q,
+            q,
             budget=s.ompl_budget,
             seed=s.ompl_seed + self.global_queries - 1,
             checker=self.checker,
         )
-        self.last_answer = answer
+        return self.last_answer
+
+    def _plan(self) -> bool:
+        """Ask the oracle for a path from the current q; follow it when there is one.
+
+        A trapped arm may already be inside the margin (the oracle then answers "start in
+        collision"): the path then starts with the arm's own way back, through the
+        configurations it planned, to the latest one that is valid, and the query is made
+        from there (one more query)."""
+        s = self.settings
+        answer = self._query(self.apf.q)
+        back = np.empty((0, self._n))
+        if (
+            not answer.feasible
+            and answer.reason.startswith(START_IN_COLLISION)
+            and self.global_queries < s.guided_max_queries
+        ):
+            history = list(self._history)
+            for k in range(len(history) - 1, -1, -1):
+                if self.checker.is_valid(history[k]):
+                    back = np.array(history[k:][::-1])  # from the arm back to the valid one
+                    answer = self._query(history[k])
+                    break
         if not answer.feasible:
             return False
-        self._path = waypoints(answer.path, s.guided_waypoint_spacing)
+        path = answer.path if len(back) == 0 else np.vstack([back, answer.path[1:]])
+        self._path = waypoints(path, s.guided_waypoint_spacing)
         self._index = 1
         self.apf.detector.clear()  # a new motion: the local-minimum window starts again
         self.apf.set_subgoal(self._path[self._index])
