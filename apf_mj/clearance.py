@@ -107,13 +107,25 @@ class CompiledClearance:
         )
         return self._out.copy()
 
-    def exact(self, p0, p1, radius: float, j: int) -> float:
-        """Exact clearance [m] of one capsule (world end points) to obstacle j."""
+    def set_obstacle(self, j: int, obstacle) -> None:
+        """Obstacle j is now ``obstacle`` (the same kind, moved)."""
+        prm = np.asarray(obstacle.pack(), dtype=float)
+        self._fields["prm"][j] = 0.0
+        self._fields["prm"][j, : prm.size] = prm
+
+    def exact(self, p0, p1, radius: float, j: int, obstacle=None) -> float:
+        """Exact clearance [m] of one capsule (world end points) to obstacle j (or to
+        ``obstacle``, of obstacle j's kind, where it was then)."""
         from .kernels.geometry import capsule_distance
 
         f = self._fields[j]
+        prm = f["prm"]
+        if obstacle is not None:
+            prm = np.zeros_like(prm)
+            packed = np.asarray(obstacle.pack(), dtype=float)
+            prm[: packed.size] = packed
         a, b = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
-        return float(capsule_distance(f["kind"], f["prm"], a, b, float(radius)))
+        return float(capsule_distance(f["kind"], prm, a, b, float(radius)))
 
 
 class ClearanceMonitor:
@@ -139,7 +151,17 @@ class ClearanceMonitor:
                 self._fast = CompiledClearance(kin, self.samples, self.obstacles)
         self.reset()
 
+    def set_obstacle(self, j: int, obstacle) -> None:
+        """Obstacle j is now ``obstacle`` (moved): later configurations are measured to it,
+        earlier ones keep theirs."""
+        obstacles = list(self.obstacles)
+        obstacles[j] = obstacle
+        self.obstacles = tuple(obstacles)
+        if self._fast is not None:
+            self._fast.set_obstacle(j, obstacle)
+
     def reset(self) -> None:
+        self._obs: list[tuple] = []  # the obstacles where they were, per configuration
         self._qs: list[np.ndarray] = []
         self._bounds: list[np.ndarray] = []
         self._result: tuple[float, str, int] | None = None
@@ -161,6 +183,7 @@ class ClearanceMonitor:
         if not self.obstacles:
             return np.inf
         per_cap = self.per_capsule(q)
+        self._obs.append(self.obstacles)
         self._qs.append(np.array(q, dtype=float))
         self._bounds.append(per_cap - self.samples.half_spacing[:, None])
         self._result = None
@@ -179,10 +202,11 @@ class ClearanceMonitor:
                     self.kin.update(self._qs[t])
                     p0, p1 = self.kin.capsule_segments()[i]
                     r = self.kin.capsule_radius[i]
+                    o = self._obs[t][j]
                     d = (
-                        self._fast.exact(p0, p1, r, j)
+                        self._fast.exact(p0, p1, r, j, o if o is not self.obstacles[j] else None)
                         if self._fast is not None
-                        else self.obstacles[j].capsule_distance(p0, p1, r)
+                        else o.capsule_distance(p0, p1, r)
                     )
                     if d < best:
                         best, cap, obs = d, self.kin.capsule_names[i], int(j)

@@ -108,8 +108,16 @@ def format_result(r) -> str:
     if t["p50"] is not None:
         lines.append(
             f"  local minima {r.local_minima}, escapes {r.escapes}; planner step p50 "
-            f"{t['p50']:.0f} us, p98 {t['p98']:.0f} us; wall {r.wall_time:.2f} s"
+            f"{t['p50']:.0f} us, p99 {t['p99']:.0f} us; wall {r.wall_time:.2f} s"
         )
+    if r.tracking_error_p50 is not None:
+        lines.append(
+            f"  tracking the moving goal (after the first second): error p50 "
+            f"{1000 * r.tracking_error_p50:.1f} mm, p95 {1000 * r.tracking_error_p95:.1f} mm, "
+            f"lag {1000 * r.tracking_lag:.0f} ms"
+        )
+    if r.missed_ticks is not None:
+        lines.append(f"  paced to the wall clock: {r.missed_ticks} ticks missed their period")
     return "\n".join(lines)
 
 
@@ -176,6 +184,7 @@ def _cmd_run(args) -> int:
         plots=args.plots,
         video_settings=settings,
         progress=not args.json,
+        realtime=args.realtime,
         **_printer(args, settings),
     )
     if args.trajectory and not args.json:
@@ -218,6 +227,7 @@ def _cmd_view(args) -> int:
         start,
         mode="kinematic" if args.kinematic else "physics",
         realtime=args.realtime,
+        teleop=args.teleop,
     )
     print(format_result(result))
     return 0 if result.success else 1
@@ -573,6 +583,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     s.add_argument("--video", metavar="FILE.mp4", help="render the episode to an H.264 video")
     s.add_argument("--plots", metavar="DIR", help="write joint and distance plots (PNG) here")
+    s.add_argument(
+        "--realtime",
+        type=_float_option(1e-3, 1e3),
+        nargs="?",
+        const=1.0,
+        default=None,
+        metavar="SPEED",
+        help="pace the episode to the wall clock (SPEED times real time, default 1) and report "
+        "the ticks that missed their period",
+    )
     _add_video_options(s)
     s.set_defaults(func=_cmd_run)
 
@@ -606,6 +626,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=_float_option(1e-3, 1e3),
         default=1.0,
         help="speed relative to real time, %(type)s",
+    )
+    s.add_argument(
+        "--teleop",
+        action="store_true",
+        help="teleoperate: the goal is a marker you drag (double-click it, then Ctrl + right "
+        "drag to move, Ctrl + left drag to turn); the arm follows it until you close the window",
     )
     s.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     s.set_defaults(func=_cmd_view)

@@ -6,6 +6,15 @@ new joint target to the position actuators, then steps the physics. The planner 
 own joint target (Eqs. 16-17, as the paper plans in configuration space); the simulated arm
 tracks it and MuJoCo's contact sensors judge whether the motion touched an obstacle.
 
+In a moving scene (a ``[goal_path]``, an obstacle ``path``: :mod:`apf_mj.motion`) every tick
+first hands the planner the goal and the obstacles where they are at the tick's time, with the
+obstacles' velocities; the mocap bodies move with their paths at every physics step. The goal
+counts as reached only once every path has ended (before, the planner holds it or tracks it),
+and the result has the tracking figures (:func:`tracking_figures`).
+
+``realtime``: the loop is paced to the wall clock (one tick per ``control_period / realtime``
+seconds), and a tick that ends after its deadline is counted in ``missed_ticks``.
+
 ``mode="kinematic"`` skips the physics: the arm is put at each planned configuration and MuJoCo
 only runs collision detection (``mj_forward``) there. Both modes record the same metrics.
 
@@ -33,7 +42,16 @@ from .rotations import quat_angle
 from .scenario import Scenario
 from .scene import Scene, build_scene
 
-__all__ = ["OUTCOMES", "EpisodeResult", "Trajectory", "run_episode", "MODES", "STEP_TIME_KEYS"]
+__all__ = [
+    "MODES",
+    "OUTCOMES",
+    "STEP_TIME_KEYS",
+    "TRACKING_WARMUP",
+    "EpisodeResult",
+    "Trajectory",
+    "run_episode",
+    "tracking_figures",
+]
 
 OUTCOMES = (
     "reached",
@@ -47,7 +65,11 @@ OUTCOMES = (
 )
 MODES = ("physics", "kinematic")
 #: The statistics of one planner step in :attr:`EpisodeResult.planner_step_us` [us].
-STEP_TIME_KEYS = ("p50", "p98", "mean", "max")
+STEP_TIME_KEYS = ("p50", "p98", "p99", "mean", "max")
+#: [s] the tracking error's percentiles leave out the first second (the arm catching up).
+TRACKING_WARMUP = 1.0
+#: [s] the largest lag :func:`tracking_figures` looks for.
+MAX_LAG = 2.0
 #: [rad/s] a joint faster than this means the physics blew up (a UR5 joint does about 3 rad/s).
 MAX_JOINT_SPEED = 100.0
 #: [rad] a measured joint this far from the planner's target has diverged.
@@ -66,6 +88,8 @@ class Trajectory:
     # when the robot carries no tool), (3,) each
     clearance: list = field(default_factory=list)  # sampled min clearance [m]
     contacts: list = field(default_factory=list)  # robot-obstacle contacts at the tick
+    goal: list = field(default_factory=list)  # the goal position at the tick [m], (3,) each
+    obstacles: list = field(default_factory=list)  # each obstacle's centre [m], (k, 3) each
     events: list = field(default_factory=list)  # (time, "local_minimum" | "escape" | ...)
     njoints: int | None = None  # the robot's joints (None: from the first row)
 
@@ -80,21 +104,36 @@ class Trajectory:
         ..."""
         return {
             k: np.asarray(getattr(self, k))
-            for k in ("time", "q", "target", "flange", "tcp", "clearance", "contacts")
+            for k in (
+                "time",
+                "q",
+                "target",
+                "flange",
+                "tcp",
+                "clearance",
+                "contacts",
+                "goal",
+                "obstacles",
+            )
         }
 
     def write_csv(self, path, episode: int = 0, *, append: bool = False) -> None:
         """Write (or append) the series as CSV with a header: one row per tick (columns q1..qn
-        and target1..targetn for the robot's n joints)."""
+        and target1..targetn for the robot's n joints, then the flange, the TCP, the clearance,
+        the contacts, the goal position ``goal_x, goal_y, goal_z`` and each obstacle's centre
+        ``obstacle0_x, obstacle0_y, obstacle0_z, ...``: enough to replay a moving scene)."""
         import csv
 
         n = self.joint_count()
+        k = len(self.obstacles[0]) if self.obstacles else 0
         cols = (
             ["episode", "time"]
             + [f"q{i}" for i in range(1, n + 1)]
             + [f"target{i}" for i in range(1, n + 1)]
             + ["flange_x", "flange_y", "flange_z", "tcp_x", "tcp_y", "tcp_z", "clearance"]
             + ["contacts"]
+            + (["goal_x", "goal_y", "goal_z"] if self.goal else [])
+            + [f"obstacle{j}_{c}" for j in range(k) for c in "xyz"]
         )
         mode = "a" if append else "w"
         with open(path, mode, newline="") as fh:
@@ -102,8 +141,19 @@ class Trajectory:
             if not append or fh.tell() == 0:
                 w.writerow(cols)
             tcps = self.tcp if len(self.tcp) == len(self.time) else self.flange
-            for t, q, tg, fl, tp, c, n in zip(
-                self.time, self.q, self.target, self.flange, tcps, self.clearance, self.contacts
+            m = len(self.time)
+            goals = self.goal if len(self.goal) == m else [()] * m
+            obs = self.obstacles if len(self.obstacles) == m else [np.empty((0, 3))] * m
+            for t, q, tg, fl, tp, c, n, g, o in zip(
+                self.time,
+                self.q,
+                self.target,
+                self.flange,
+                tcps,
+                self.clearance,
+                self.contacts,
+                goals,
+                obs,
             ):
                 w.writerow(
                     [
@@ -115,6 +165,8 @@ class Trajectory:
                         *(f"{x:.6f}" for x in tp),
                         f"{c:.6f}",
                         int(n),
+                        *(f"{x:.6f}" for x in g),
+                        *(f"{x:.6f}" for x in np.ravel(o)),
                     ]
                 )
 
@@ -148,6 +200,13 @@ class EpisodeResult:
     start_q: list = field(metadata={"per_joint": True})
     final_q: list = field(metadata={"per_joint": True})
     global_queries: int = 0  # global (oracle) queries the planner made (apf-guided; else 0)
+    # Tracking a moving goal (a [goal_path]; None otherwise): the TCP-to-goal distance over the
+    # ticks after the first second, p50 and p95 [m], and the lag [s] (tracking_figures)
+    tracking_error_p50: float | None = None
+    tracking_error_p95: float | None = None
+    tracking_lag: float | None = None
+    #: ticks that ended after their deadline in a run paced to the wall clock (None: not paced)
+    missed_ticks: int | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -196,14 +255,47 @@ class EpisodeResult:
 
 def _timing(samples_ns: list) -> dict:
     if not samples_ns:
-        return {"p50": None, "p98": None, "mean": None, "max": None}
+        return dict.fromkeys(STEP_TIME_KEYS)
     a = np.asarray(samples_ns, dtype=float) / 1000.0
+    p50, p98, p99 = np.percentile(a, (50, 98, 99))
     return {
-        "p50": float(np.percentile(a, 50)),
-        "p98": float(np.percentile(a, 98)),
+        "p50": float(p50),
+        "p98": float(p98),
+        "p99": float(p99),
         "mean": float(a.mean()),
         "max": float(a.max()),
     }
+
+
+def tracking_figures(times, tcp, goal_position, warmup: float = TRACKING_WARMUP) -> dict:
+    """How well the TCP tracked a moving goal: ``{"p50", "p95", "lag"}``.
+
+    Args:
+        times: tick times [s], shape (m,).
+        tcp: the measured TCP positions [m], shape (m, 3).
+        goal_position: the goal position as a function of time [s] -> (3,) [m].
+        warmup: ticks before this time [s] are left out (the arm catching up).
+
+    Returns:
+        p50 and p95 of |tcp(t) - goal(t)| [m] over the ticks from ``warmup`` on, and the lag
+        [s]: the delay tau in [0, MAX_LAG] (a grid of the tick spacing) that minimises the mean of
+        |tcp(t) - goal(t - tau)| over the same ticks. None each when no tick is that late.
+    """
+    t = np.asarray(times, dtype=float)
+    p = np.asarray(tcp, dtype=float)
+    keep = t >= warmup
+    if not keep.any():
+        return {"p50": None, "p95": None, "lag": None}
+    t, p = t[keep], p[keep]
+    err = np.linalg.norm(p - np.array([goal_position(x) for x in t]), axis=1)
+    p50, p95 = np.percentile(err, (50, 95))
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    lags = np.arange(0.0, MAX_LAG + 1e-12, dt) if dt > 0 else np.zeros(1)
+    means = [
+        float(np.linalg.norm(p - np.array([goal_position(x - lag) for x in t]), axis=1).mean())
+        for lag in lags
+    ]
+    return {"p50": float(p50), "p95": float(p95), "lag": float(lags[int(np.argmin(means))])}
 
 
 def _warnings(data: mujoco.MjData) -> int:
@@ -220,6 +312,8 @@ def run_episode(
     scene: Scene | None = None,
     record: bool = False,
     on_tick=None,
+    realtime: float | None = None,
+    goal_source=None,
 ) -> tuple[EpisodeResult, Trajectory | None]:
     """Run one episode of ``scenario``.
 
@@ -233,25 +327,40 @@ def run_episode(
         record: also return the :class:`Trajectory`.
         on_tick: called as ``on_tick(model, data)`` after every control tick (the live viewer
             syncs there); returning False stops the episode (outcome ``step_budget``).
+        realtime: pace the ticks to the wall clock at this speed (1: real time) and count the
+            ticks that missed their deadline (``missed_ticks``); None: as fast as it goes.
+        goal_source: called as ``goal_source(model, data)`` before every tick; a Pose it
+            returns is the goal from then on (teleoperation: :mod:`apf_mj.teleop`), None keeps
+            the goal. The episode then never counts as reached: it runs until ``on_tick``
+            stops it or the steps run out.
 
     Returns:
         (result, trajectory or None).
     """
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {list(MODES)}, got {mode!r}")
+    if realtime is not None and not (
+        isinstance(realtime, (int, float)) and 0 < realtime < float("inf")
+    ):
+        raise ValueError(f"realtime: expected a finite number > 0 or None, got {realtime!r}")
     t_wall = time.perf_counter()
     scene = scene or build_scene(scenario)
     model = scene.model
     sim = scenario.simulation
     ps = scenario.planner
+    motion = scene.motion
+    moving = motion.moving  # indices of the obstacles that move
+    tracks = motion.goal_path is not None
     if q0 is None:
         q0 = scenario.start_configurations()[start_index]
     q0 = np.asarray(q0, dtype=float)
     data = mujoco.MjData(model)
     kin = Kinematics(model)  # measured state
     adr = kin.joint_qpos_adr
-    monitor = ClearanceMonitor(kin, scenario.obstacles)
+    obstacles0 = motion.obstacles(0.0)
+    monitor = ClearanceMonitor(kin, obstacles0)
     traj = Trajectory(njoints=kin.njoints) if record else None
+    goal_now = motion.goal(0.0)
     st: dict[str, Any] = {
         "contacts": 0,
         "contact_steps": 0,
@@ -262,13 +371,20 @@ def run_episode(
         "track": 0.0,
         "path": 0.0,
         "last_flange": None,
+        "missed": 0,
+        "times": [],
+        "tcps": [],
     }
 
     def result(outcome, reason, steps, planner=None, timings=()):
         kin.update(data.qpos[adr])
         pos, quat = kin.tcp_pos(), kin.tcp_quat()
-        pe = float(np.linalg.norm(np.asarray(scenario.goal.position) - pos))
-        oe = quat_angle(scenario.goal.quat, quat)
+        final = goal_now if goal_source is not None else scenario.goal
+        pe = float(np.linalg.norm(np.asarray(final.position) - pos))
+        oe = quat_angle(final.quat, quat)
+        figures = {"p50": None, "p95": None, "lag": None}
+        if tracks and st["times"]:
+            figures = tracking_figures(st["times"], st["tcps"], motion.goal_position)
         return EpisodeResult(
             scenario=scenario.name,
             start_index=start_index,
@@ -295,6 +411,10 @@ def run_episode(
             start_q=q0.tolist(),
             final_q=data.qpos[adr].tolist(),
             global_queries=int(getattr(planner, "global_queries", 0)) if planner else 0,
+            tracking_error_p50=figures["p50"],
+            tracking_error_p95=figures["p95"],
+            tracking_lag=figures["lag"],
+            missed_ticks=st["missed"] if realtime is not None else None,
         ), traj
 
     def sense(target) -> None:
@@ -340,6 +460,10 @@ def run_episode(
         """Record the tick; ``tracked``: diverged() has already taken its tracking error."""
         q = data.qpos[adr]
         kin.update(q)
+        t = float(data.time)
+        if moving:  # the clearance to the obstacles where they are now
+            for i in moving:
+                monitor.set_obstacle(i, motion.obstacle(i, t))
         clear = monitor.update(q)
         if not tracked:
             st["track"] = max(st["track"], float(np.abs(target - q).max()))
@@ -347,19 +471,30 @@ def run_episode(
         if st["last_flange"] is not None:
             st["path"] += float(np.linalg.norm(tcp - st["last_flange"]))
         st["last_flange"] = tcp
+        if tracks:
+            st["times"].append(t)
+            st["tcps"].append(tcp)
         if traj is not None:
-            traj.time.append(float(data.time))
+            traj.time.append(t)
             traj.q.append(q.copy())
             traj.target.append(np.array(target))
             traj.flange.append(kin.flange_pos())
             traj.tcp.append(tcp)
             traj.clearance.append(clear)
             traj.contacts.append(scene.obstacle_contacts(data))
+            if goal_source is not None:
+                traj.goal.append(np.asarray(goal_now.position, dtype=float))
+            else:
+                traj.goal.append(motion.goal_position(t))
+            traj.obstacles.append(motion.centers(t))
         return on_tick is None or on_tick(model, data) is not False
 
     # ---- the start and the goal --------------------------------------------------------
     data.qpos[adr] = q0
     data.ctrl[:] = q0
+    scene.move(data, 0.0)
+    if scene.goal_mocap >= 0 and not tracks:
+        scene.set_goal_marker(data, goal_now)
     mujoco.mj_forward(model, data)
     sense(q0)
     observe(q0)
@@ -378,18 +513,35 @@ def run_episode(
         return result(
             "start_in_collision", f"the start folds the arm onto itself ({st['self']} contacts)", 0
         )
-    goal_fault = _goal_fault(scenario, kin)
+    # the goal where it ends, among the obstacles where they end
+    goal_fault = _goal_fault(scenario, kin, motion.obstacles(motion.duration))
     if goal_fault is not None:
         return result(*goal_fault, 0)
 
-    planner = make_planner(model, scenario.obstacles, scenario.goal, ps, sim.control_period)
+    planner = make_planner(model, obstacles0, goal_now, ps, sim.control_period)
     planner.reset(q0)
+    for i in moving:  # moving from the start: the planner knows their velocities
+        planner.set_obstacle(i, obstacles0[i], motion.velocity(i, 0.0))
     timings: list[int] = []
     substeps = sim.substeps
     warn0 = _warnings(data)
     outcome, reason = "step_budget", f"no goal within {ps.max_steps} planner steps"
     steps = 0
+    period = sim.control_period / realtime if realtime is not None else 0.0
+    deadline = time.perf_counter() + period
     for steps in range(1, ps.max_steps + 1):
+        t_tick = float(data.time)
+        if steps > 1:  # the goal and the obstacles where they are at the tick's time
+            if tracks:
+                goal_now = motion.goal(t_tick)
+                planner.set_goal(goal_now)
+            for i in moving:
+                planner.set_obstacle(i, motion.obstacle(i, t_tick), motion.velocity(i, t_tick))
+        if goal_source is not None:
+            g = goal_source(model, data)
+            if g is not None:
+                goal_now = g
+                planner.set_goal(g)
         t0 = time.perf_counter_ns()
         info = planner.step()
         timings.append(time.perf_counter_ns() - t0)
@@ -398,7 +550,7 @@ def run_episode(
                 traj.events.append((float(data.time), "local_minimum"))
             if info.escape_started:
                 traj.events.append((float(data.time), "escape"))
-        if info.reached:
+        if info.reached and goal_source is None and t_tick >= motion.duration:
             outcome, reason = "reached", "goal within tolerance"
             steps -= 1  # the last step only confirmed the goal
             break
@@ -415,11 +567,15 @@ def run_episode(
         if mode == "physics":
             data.ctrl[:] = target
             for _ in range(substeps):
+                if moving or tracks:
+                    scene.move(data, float(data.time))
                 mujoco.mj_step(model, data)
                 sense(target)
         else:
             data.qpos[adr] = target
             data.time += sim.control_period
+            if moving or tracks:
+                scene.move(data, float(data.time))
             mujoco.mj_forward(model, data)
             sense(target)
         why = diverged(target)
@@ -440,6 +596,14 @@ def run_episode(
                     f"self-collision at t = {st['self_first']:.3f} s: {_self_pair(model, data)}"
                 )
             break
+        if realtime is not None:  # pace to the wall clock; a late tick is a missed one
+            now = time.perf_counter()
+            if now > deadline:
+                st["missed"] += 1
+                deadline = now + period  # start the next period now: no burst to catch up
+            else:
+                time.sleep(deadline - now)
+                deadline += period
     else:
         steps = ps.max_steps
 
@@ -447,6 +611,8 @@ def run_episode(
         target = planner.q
         for _ in range(int(round(sim.settle_time / sim.control_period))):
             for _ in range(substeps):
+                if moving or tracks:
+                    scene.move(data, float(data.time))
                 mujoco.mj_step(model, data)
                 sense(target)
             why = diverged(target)
@@ -470,9 +636,10 @@ def _self_pair(m: mujoco.MjModel, data: mujoco.MjData) -> str:
     return "two of its links"
 
 
-def _goal_fault(scenario: Scenario, kin: Kinematics) -> tuple[str, str] | None:
-    """("unreachable" | "goal_in_collision", reason), or None when the goal is usable."""
-    obstacles = scenario.obstacles
+def _goal_fault(scenario: Scenario, kin: Kinematics, obstacles=None) -> tuple[str, str] | None:
+    """("unreachable" | "goal_in_collision", reason), or None when the goal is usable (among
+    ``obstacles``, default the scenario's)."""
+    obstacles = scenario.obstacles if obstacles is None else obstacles
     if scenario.goal_q is not None:
         candidates = np.array([scenario.goal_q])
     else:

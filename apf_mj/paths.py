@@ -1,5 +1,5 @@
 """Paths in time: a goal that moves (``[goal_path]``) and obstacles that move (an obstacle's
-``path``), the building blocks of teleoperation (issue 13; not wired into episodes yet).
+``path``), the building blocks of teleoperation (:mod:`apf_mj.motion` moves a scenario along them).
 
 A path is a list of waypoints ``(t [s], position [m], orientation)``, strictly increasing in t.
 Between two waypoints the position is interpolated linearly and the orientation by spherical
@@ -62,6 +62,7 @@ class Path3:
     times: np.ndarray
     positions: np.ndarray
     quats: np.ndarray
+    oriented: bool = True  # the waypoints gave orientations (else every quat is the identity)
 
     def __len__(self) -> int:
         return len(self.times)
@@ -99,6 +100,16 @@ class Path3:
         i = int(np.searchsorted(ts, t, side="right")) - 1
         return (self.positions[i + 1] - self.positions[i]) / (ts[i + 1] - ts[i])
 
+    def pose(self, t: float):
+        """The pose at time t, a :class:`~apf_mj.pose.Pose` (position and orientation)."""
+        from .pose import Pose
+
+        p, q = self.position(t), self.quat(t)
+        return Pose(
+            (float(p[0]), float(p[1]), float(p[2])),
+            (float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+        )
+
     @property
     def duration(self) -> float:
         """Time of the last waypoint [s]."""
@@ -107,11 +118,18 @@ class Path3:
     # ---- reading ------------------------------------------------------------------------------
     @classmethod
     def from_waypoints(
-        cls, waypoints: Any, key: str, path: str | Path | None = None, *, orientation: bool = True
+        cls,
+        waypoints: Any,
+        key: str,
+        path: str | Path | None = None,
+        *,
+        orientation: bool = True,
+        position_key: str = "position",
     ) -> Path3:
-        """A path from a list of tables with ``t``, ``position`` and (with ``orientation``)
-        either ``quat`` or ``euler_zyx``, or without them the identity; ``key`` names the list in
-        error messages (``goal_path.waypoints``)."""
+        """A path from a list of tables with ``t``, ``position`` (or ``position_key``: an
+        obstacle's ``center``) and (with ``orientation``) either ``quat`` or ``euler_zyx``, or
+        without them the identity; ``key`` names the list in error messages
+        (``goal_path.waypoints``)."""
 
         def fail(k: str, expected: str, got: object = None):
             raise ScenarioError(path, k, expected, got)
@@ -121,7 +139,8 @@ class Path3:
         if len(waypoints) > MAX_WAYPOINTS:
             fail(key, f"at most {MAX_WAYPOINTS} waypoints", f"{len(waypoints)} of them")
         times, positions, quats = [], [], []
-        allowed = {"t", "position", "quat", "euler_zyx"} if orientation else {"t", "position"}
+        pk = position_key
+        allowed = {"t", pk, "quat", "euler_zyx"} if orientation else {"t", pk}
         for n, w in enumerate(waypoints):
             k = f"{key}[{n}]"
             if not isinstance(w, dict):
@@ -129,11 +148,11 @@ class Path3:
             for name in w:
                 if name not in allowed:
                     fail(f"{k}.{name}", f"one of {sorted(allowed)} (unknown key)")
-            for name in ("t", "position"):
+            for name in ("t", pk):
                 if name not in w:
                     fail(f"{k}.{name}", "a value (it is missing)")
             times.append(_number(w["t"], f"{k}.t", path))
-            positions.append(_vector(w["position"], 3, f"{k}.position", path))
+            positions.append(_vector(w[pk], 3, f"{k}.{pk}", path))
             if "quat" in w and "euler_zyx" in w:
                 fail(f"{k}.quat", "quat or euler_zyx, not both")
             if "quat" in w:
@@ -143,7 +162,11 @@ class Path3:
                 quats.append(matrix_to_quat(euler_zyx_to_matrix(*e)))
             else:
                 quats.append(np.array([1.0, 0.0, 0.0, 0.0]))
-        return cls._build(times, positions, quats, key, path)
+        given = sum(1 for w in waypoints if "quat" in w or "euler_zyx" in w)
+        if 0 < given < len(waypoints):
+            i = next(n for n, w in enumerate(waypoints) if "quat" not in w and "euler_zyx" not in w)
+            fail(f"{key}[{i}].quat", "an orientation in every waypoint or in none (quat or euler_zyx)")
+        return cls._build(times, positions, quats, key, path, oriented=given > 0)
 
     @classmethod
     def from_csv(cls, csv_path: str | Path, key: str = "goal_path.csv") -> Path3:
@@ -187,10 +210,10 @@ class Path3:
                 quats.append(np.array([1.0, 0.0, 0.0, 0.0]))
         if not times:
             raise ScenarioError(p, key, "at least one row after the header")
-        return cls._build(times, positions, quats, key, p)
+        return cls._build(times, positions, quats, key, p, oriented=has_quat or has_euler)
 
     @classmethod
-    def _build(cls, times, positions, quats, key: str, path) -> Path3:
+    def _build(cls, times, positions, quats, key: str, path, *, oriented: bool = True) -> Path3:
         ts = np.asarray(times, dtype=float)
         if np.any(np.diff(ts) <= 0):
             i = int(np.argmax(np.diff(ts) <= 0)) + 1
@@ -201,7 +224,7 @@ class Path3:
         for i in range(1, len(qs)):  # each in the previous one's hemisphere: slerp's short arc
             if qs[i] @ qs[i - 1] < 0:
                 qs[i] = -qs[i]
-        return cls(ts, np.array(positions, dtype=float), qs)
+        return cls(ts, np.array(positions, dtype=float), qs, oriented)
 
 
 def _float(text: str | None, key: str, path) -> float:

@@ -379,6 +379,8 @@ def render_frames(
     flange = series["tcp"] if len(series["tcp"]) == len(times) else series["flange"]
     if len(times) == 0:
         return
+    motion = scene.motion  # a moving goal and moving obstacles are replayed from their paths
+    goals = series["goal"] if len(series["goal"]) == len(times) else None
     goal_pos = np.asarray(scene.scenario.goal.position, dtype=float)
     goal_rot = scene.scenario.goal.matrix()[:3, :3]
     ticks = frame_ticks(times, settings)
@@ -396,6 +398,13 @@ def render_frames(
     with _renderer(model, settings) as r:
         for n, k in enumerate(ticks):
             data.qpos[adr] = q[k]
+            scene.move(data, float(times[k]))
+            if goals is not None:  # the goal where it was at this tick
+                goal_pos = goals[k]
+                if motion.goal_path is not None:
+                    goal_rot = motion.goal(float(times[k])).matrix()[:3, :3]
+            if scene.goal_mocap >= 0 and motion.goal_path is None:
+                data.mocap_pos[scene.goal_mocap] = goal_pos
             mujoco.mj_forward(model, data)
             for j in range(last_tick + 1, k + 1):
                 contacts_so_far += int(series["contacts"][j])

@@ -130,6 +130,7 @@ def run_scenario(
     progress: bool = True,
     on_result: OnResult | None = None,
     on_output: OnOutput | None = None,
+    realtime: float | None = None,
 ) -> list[EpisodeRun]:
     """Run a scenario's episodes (every start, or only ``start``) and write their outputs.
 
@@ -147,6 +148,8 @@ def run_scenario(
         on_result: called with each :class:`EpisodeRun` once its episode ran (and its trajectory
             rows were written).
         on_output: called with the run and "video" or "plots" once that output is written.
+        realtime: pace each episode to the wall clock at this speed and count its missed ticks
+            (:func:`apf_mj.episode.run_episode`); None: as fast as it goes.
 
     Raises:
         ScenarioError: a bad scenario, or a ``start`` that is not a start index.
@@ -166,6 +169,7 @@ def run_scenario(
         progress=progress,
         on_result=on_result,
         on_output=on_output,
+        realtime=realtime,
     )
 
 
@@ -183,6 +187,7 @@ def _run(
     progress,
     on_result,
     on_output,
+    realtime=None,
 ) -> list[EpisodeRun]:
     from .episode import run_episode
     from .scene import build_scene
@@ -213,6 +218,7 @@ def _run(
             mode=mode,
             scene=scene,
             record=bool(record or trajectory or video or plots),
+            realtime=realtime,
         )
         run = EpisodeRun(scenario, i, result, traj)
         runs.append(run)

@@ -43,6 +43,7 @@ import numpy as np
 from .errors import ScenarioError
 from .obstacles import KINDS, Obstacle, Param
 from .obstacles.base import MAX_COORDINATE
+from .paths import Path3
 from .pose import Pose
 from .robots import ROBOTS, UR5, Robot, Tool, get_robot
 from .rotations import euler_zyx_to_matrix, matrix_to_quat
@@ -113,6 +114,21 @@ class Scenario:
     goal_q: tuple[float, ...] | None = None  # when the goal was given as joint angles
     path: str | None = None
     tool: Tool | None = None  # a tool on the flange ([tool]); the goal then applies to its tip
+    #: The goal as a path in time (``[goal_path]``); :attr:`goal` is then its last pose.
+    goal_path: Path3 | None = field(default=None, compare=False)
+    #: Per obstacle, its path in time (an obstacle's ``path``) or None (it stands still).
+    obstacle_paths: tuple[Path3 | None, ...] = field(default=(), compare=False)
+
+    @property
+    def moving(self) -> bool:
+        """Whether the goal or an obstacle moves (a ``[goal_path]`` or an obstacle ``path``)."""
+        return self.goal_path is not None or any(p is not None for p in self.obstacle_paths)
+
+    @property
+    def motion_duration(self) -> float:
+        """When the last path ends [s] (0: nothing moves): an episode is not over before."""
+        paths = [self.goal_path, *self.obstacle_paths]
+        return max((p.duration for p in paths if p is not None), default=0.0)
 
     @property
     def robot_description(self) -> Robot:
@@ -387,15 +403,26 @@ def _read_param(r: Reader, p: Param, value: Any, key: str) -> Any:
     )
 
 
-def _read_obstacle(r: Reader, d: Any, key: str) -> Obstacle:
+def _read_obstacle(r: Reader, d: Any, key: str) -> tuple[Obstacle, Path3 | None]:
     """One ``[[obstacles]]`` table: its ``type`` names a registered kind
-    (:data:`apf_mj.obstacles.KINDS`), whose ``PARAMS`` say every other key."""
+    (:data:`apf_mj.obstacles.KINDS`), whose ``PARAMS`` say every other key, and an optional
+    ``path`` (waypoints ``{t, center}``, with ``quat`` or ``euler_zyx`` for a kind that has an
+    orientation): the obstacle then moves along it (:mod:`apf_mj.motion`)."""
     if not isinstance(d, dict):
         r.fail(key, "a table (use [[obstacles]])", d)
     kind = d.get("type")
     if not isinstance(kind, str) or kind not in KINDS:
         r.fail(f"{key}.type", f"one of {sorted(KINDS)}", kind)
     cls = KINDS[kind]
+    path = None
+    if "path" in d:
+        d = dict(d)
+        oriented = any(p.name == "quat" for p in cls.PARAMS)
+        path = Path3.from_waypoints(
+            d.pop("path"), f"{key}.path", r.path, orientation=oriented, position_key="center"
+        )
+        if "center" not in d:  # the path's first waypoint places it
+            d["center"] = path.positions[0].tolist()
     allowed = {"type", "name", *(p.name for p in cls.PARAMS)}
     r.check_keys(d, allowed, f"{key}.", f"a {kind} obstacle")
     kwargs: dict[str, Any] = {}
@@ -413,7 +440,13 @@ def _read_obstacle(r: Reader, d: Any, key: str) -> Obstacle:
                 )
         kwargs[p.name] = _read_param(r, p, d[p.name], f"{key}.{p.name}")
     try:
-        return cls(**kwargs)
+        obstacle = cls(**kwargs)
+        if path is not None:  # every waypoint must give a valid obstacle of this kind
+            from .motion import obstacle_at
+
+            for t in path.times:
+                obstacle_at(obstacle, path, float(t))
+        return obstacle, path
     except ValueError as exc:
         # The obstacle classes name the field ("Gantry.axis must be ..."): name the key too.
         m = re.match(rf"{cls.__name__}\.(\w+) ", str(exc))
@@ -458,6 +491,7 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
         "obstacles",
         "planner",
         "simulation",
+        "goal_path",
     }
     r.check_keys(data, top, "", "the top level")
     if "name" not in data:
@@ -533,9 +567,15 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
             r.fail("start.ik", f'"all" or an index below {n_sols} (the IK solutions)', ik)
     start = Start(q=start_q, q_list=q_list, pose=start_pose, ik=ik)
 
-    goal_d = r.table(data, "goal", "")
-    r.check_keys(goal_d, {"q", "position", "euler_zyx", "quat"}, "goal.", "[goal]")
-    goal, goal_q = _read_pose(r, goal_d, "goal.", allow_q=True)
+    goal_path = _read_goal_path(r, data, path)
+    if goal_path is not None:
+        if "goal" in data:
+            r.fail("goal", "either [goal] or [goal_path], not both (the goal is given twice)")
+        goal, goal_q = goal_path.pose(goal_path.duration), None
+    else:
+        goal_d = r.table(data, "goal", "")
+        r.check_keys(goal_d, {"q", "position", "euler_zyx", "quat"}, "goal.", "[goal]")
+        goal, goal_q = _read_pose(r, goal_d, "goal.", allow_q=True)
     if goal is None:
         goal = Pose.from_matrix(arm.tcp_pose(goal_q))
 
@@ -544,7 +584,9 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
         r.fail("obstacles", "an array of tables ([[obstacles]])", obstacles_d)
     if len(obstacles_d) > MAX_OBSTACLES:
         r.fail("obstacles", f"at most {MAX_OBSTACLES} obstacles", f"{len(obstacles_d)} of them")
-    obstacles = tuple(_read_obstacle(r, o, f"obstacles[{i}]") for i, o in enumerate(obstacles_d))
+    read = [_read_obstacle(r, o, f"obstacles[{i}]") for i, o in enumerate(obstacles_d)]
+    obstacles = tuple(o for o, _ in read)
+    obstacle_paths = tuple(p for _, p in read) if any(p is not None for _, p in read) else ()
 
     planner = _read_settings(
         r, r.table(data, "planner", "", required=False), PlannerSettings, "planner"
@@ -555,6 +597,15 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
     fault = episode_budget_fault(planner, simulation)
     if fault is not None:
         r.fail(*fault)
+    paths = [goal_path, *obstacle_paths]
+    duration = max((p.duration for p in paths if p is not None), default=0.0)
+    if duration > planner.max_steps * simulation.control_period:
+        r.fail(
+            "planner.max_steps",
+            f"enough control ticks for the paths, which end at t = {duration:g} s "
+            f"(max_steps * control_period = {planner.max_steps * simulation.control_period:g} s)",
+            planner.max_steps,
+        )
     return Scenario(
         name=data["name"],
         start=start,
@@ -567,7 +618,30 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
         goal_q=goal_q,
         path=None if path is None else str(path),
         tool=tool,
+        goal_path=goal_path,
+        obstacle_paths=obstacle_paths,
     )
+
+
+def _read_goal_path(r: Reader, data: dict, path) -> Path3 | None:
+    """``[goal_path]``: ``waypoints = [{t, position, euler_zyx | quat}, ...]`` or ``csv = "FILE"``
+    (columns t, x, y, z and qw, qx, qy, qz or yaw, pitch, roll; relative to the scenario file)."""
+    d = r.table(data, "goal_path", "", required=False)
+    if d is None:
+        return None
+    r.check_keys(d, {"waypoints", "csv"}, "goal_path.", "[goal_path]")
+    if ("waypoints" in d) == ("csv" in d):
+        r.fail("goal_path.waypoints", "either waypoints or csv (exactly one of them)")
+    if "waypoints" in d:
+        gp = Path3.from_waypoints(d["waypoints"], "goal_path.waypoints", r.path)
+    else:
+        if not isinstance(d["csv"], str) or not d["csv"]:
+            r.fail(
+                "goal_path.csv", "the path of a CSV file (relative to the scenario file)", d["csv"]
+            )
+        folder = Path(path).parent if path is not None else Path.cwd()
+        gp = Path3.from_csv(folder / d["csv"], "goal_path.csv")
+    return gp
 
 
 def apply_overrides(data: dict, overrides: dict[str, Any] | None, path=None) -> dict:

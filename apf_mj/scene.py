@@ -8,6 +8,12 @@ robot's explicit self-collision ``<pair>`` elements (:mod:`apf_mj.robot`). One c
 obstacle (and one for the floor) counts the contacts between the robot's subtree and that
 obstacle, and reports the smallest contact distance; ``contact_self`` counts the contacts
 between two of the robot's own geoms (both sides in the robot's subtree).
+
+A moving obstacle (one with a ``path``, :mod:`apf_mj.motion`) is a mocap body, named like the
+fixed ones (``obstacle_0``, ...): :meth:`Scene.move` puts it where its path has it before every
+physics step, so the contact sensors judge the moving geometry. A scene with a ``[goal_path]``
+(or built with ``goal_marker=True``, the viewer's teleoperation) also has a mocap body ``goal``
+with visual geoms only (a sphere and three axes), placed at the goal pose.
 """
 
 from __future__ import annotations
@@ -55,9 +61,19 @@ class Scene:
     contact_sensors: tuple[str, ...]  # one per obstacle, in the scenario's order
     floor_sensor: str
     self_sensor: str = "contact_self"
+    goal_marker: bool = False  # a mocap body "goal" shows the goal pose
 
     def __post_init__(self):
         m = self.model
+        from .motion import Motion
+
+        self.motion = Motion(self.scenario)
+        # (mocap id, path) of each moving obstacle, and the goal marker's mocap id (or -1)
+        self._moving = [
+            (int(m.body(self.obstacle_bodies[i]).mocapid[0]), self.motion.paths[i])
+            for i in self.motion.moving
+        ]
+        self.goal_mocap = int(m.body("goal").mocapid[0]) if self.goal_marker else -1
         # sensordata addresses of the "found" counts: read as one array every physics step
         self._contact_adr = np.array(
             [m.sensor_adr[m.sensor(s).id] for s in self.contact_sensors], dtype=int
@@ -77,6 +93,35 @@ class Scene:
         """Contacts between two of the robot's own geoms (its self-collision pairs)."""
         return int(data.sensordata[self._self_adr])
 
+    def move(self, data: mujoco.MjData, t: float) -> None:
+        """Put the moving obstacles' mocap bodies, and the goal marker when the goal follows a
+        path, where they are at time t [s] (call before ``mj_step`` / ``mj_forward``)."""
+        for mid, path in self._moving:
+            data.mocap_pos[mid] = path.position(t)
+            if path.oriented:
+                data.mocap_quat[mid] = path.quat(t)
+        if self.goal_mocap >= 0 and self.motion.goal_path is not None:
+            gp = self.motion.goal_path
+            data.mocap_pos[self.goal_mocap] = gp.position(t)
+            data.mocap_quat[self.goal_mocap] = gp.quat(t)
+
+    def set_goal_marker(self, data: mujoco.MjData, pose) -> None:
+        """Put the goal marker at ``pose`` (a :class:`~apf_mj.pose.Pose`)."""
+        if self.goal_mocap >= 0:
+            data.mocap_pos[self.goal_mocap] = pose.position
+            data.mocap_quat[self.goal_mocap] = pose.quat
+
+    def goal_marker_pose(self, data: mujoco.MjData):
+        """The goal marker's pose in ``data`` (the teleoperated goal), a Pose."""
+        from .pose import Pose
+
+        p, q = data.mocap_pos[self.goal_mocap], data.mocap_quat[self.goal_mocap]
+        n = float(np.linalg.norm(q)) or 1.0
+        return Pose(
+            (float(p[0]), float(p[1]), float(p[2])),
+            (float(q[0] / n), float(q[1] / n), float(q[2] / n), float(q[3] / n)),
+        )
+
     def to_xml(self) -> str:
         """The composed scene as MJCF text (meshes inline), for MuJoCo's own viewer."""
         return self.spec.to_xml()
@@ -91,8 +136,40 @@ def _add_contact_sensor(spec: mujoco.MjSpec, name: str, body: str) -> None:
     s.intprm = [1 | 8, 1, 1]  # data = "found dist", reduce = "mindist", num = 1
 
 
-def build_scene(scenario: Scenario) -> Scene:
-    """Compose and compile the scene of ``scenario`` (its robot: ``scenario.robot``)."""
+def _add_goal_marker(spec: mujoco.MjSpec, goal) -> None:
+    """A mocap body ``goal`` at the goal pose: a translucent sphere and its x, y, z axes (red,
+    green, blue), visual only (no contacts, group 2)."""
+    body = spec.worldbody.add_body(
+        name="goal", pos=list(goal.position), quat=list(goal.quat), mocap=True
+    )
+    body.explicitinertial = True
+    body.mass = 1.0
+    body.inertia = [1.0, 1.0, 1.0]
+    visual = {"contype": 0, "conaffinity": 0, "group": 2}
+    body.add_geom(
+        name="goal_marker",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[0.025, 0, 0],
+        rgba=[1.0, 0.75, 0.1, 0.6],
+        **visual,
+    )
+    for k, rgba in enumerate(([0.9, 0.1, 0.1, 1], [0.1, 0.8, 0.1, 1], [0.1, 0.2, 0.9, 1])):
+        end = [0.0, 0.0, 0.0]
+        end[k] = 0.07
+        body.add_geom(
+            name=f"goal_axis_{'xyz'[k]}",
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            fromto=[0.0, 0.0, 0.0, *end],
+            size=[0.004, 0, 0],
+            rgba=rgba,
+            **visual,
+        )
+
+
+def build_scene(scenario: Scenario, *, goal_marker: bool | None = None) -> Scene:
+    """Compose and compile the scene of ``scenario`` (its robot: ``scenario.robot``).
+
+    ``goal_marker``: add the mocap goal marker (default: when the goal follows a path)."""
     spec = robot_spec(scenario.robot_description)
     spec.modelname = f"apf_mj_{scenario.name}"
     spec.option.timestep = scenario.simulation.timestep
@@ -137,10 +214,17 @@ def build_scene(scenario: Scenario) -> Scene:
     world.add_light(name="fill", pos=[-1.5, 1.0, 2.5], dir=[0.5, -0.2, -1.0], castshadow=False)
 
     names = []
+    paths = scenario.obstacle_paths or (None,) * len(scenario.obstacles)
     for i, obstacle in enumerate(scenario.obstacles):
         name = f"obstacle_{i}"
         obstacle.add_to_spec(spec, name)
+        if paths[i] is not None:  # a moving obstacle: MuJoCo moves it as a mocap body
+            spec.body(name).mocap = True
         names.append(name)
+    if goal_marker is None:
+        goal_marker = scenario.goal_path is not None
+    if goal_marker:
+        _add_goal_marker(spec, scenario.goal)
 
     _add_cameras(spec, scenario.obstacles)
     sensors = []
@@ -159,7 +243,9 @@ def build_scene(scenario: Scenario) -> Scene:
     s.intprm = [1 | 8, 1, 1]
 
     model = spec.compile()
-    return Scene(scenario, spec, model, tuple(names), tuple(sensors), "contact_floor")
+    return Scene(
+        scenario, spec, model, tuple(names), tuple(sensors), "contact_floor", goal_marker=goal_marker
+    )
 
 
 def _add_cameras(spec: mujoco.MjSpec, obstacles: tuple[Obstacle, ...]) -> None:

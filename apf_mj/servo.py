@@ -6,7 +6,7 @@
     servo.reset(q_measured)
     while running:                                 # at the control rate, e.g. 500 Hz - 1 kHz
         servo.set_goal(teleop_pose())              # optional: a moving goal
-        servo.set_obstacle(0, replace(ball, center=tracked_center()))   # optional: a moving one
+        servo.set_obstacle(0, replace(ball, center=tracked_center()), velocity=v)  # a moving one
         q_target = servo.step(q_measured)          # send to the position controller
 
 One :meth:`Servo.step` is one compiled APF step (:class:`~apf_mj.planners.compiled.
@@ -16,6 +16,11 @@ without an argument starts from its own last target, exactly as an episode's pla
 (tested: the same targets as :func:`apf_mj.episode.run_episode` in kinematic mode). Planning is
 on the analytic obstacles; no MuJoCo scene is built (the robot's own model serves the
 kinematics). What a call costs: ``.venv/bin/python benchmarks/servo.py``.
+
+A moving obstacle's velocity matters (README, "Moving obstacles"): its repulsion is not faded
+near the goal and looks ``moving_lookahead`` seconds ahead. Pass it to :meth:`Servo.set_obstacle`
+when a tracker gives it; without it, the servo estimates it from the centres of two calls on
+consecutive steps, ``(c_k - c_{k-1}) / period``.
 """
 
 from __future__ import annotations
@@ -41,6 +46,8 @@ class Servo:
         settings: planner settings (default :class:`~apf_mj.settings.PlannerSettings`).
         goal: the TCP goal pose (default: the TCP at the robot's home pose).
         tool: a :class:`~apf_mj.robots.Tool` on the flange, or None.
+        period: the control period [s] (one step per period), for the velocity estimate of an
+            obstacle moved without one.
 
     Attributes:
         last: the :class:`~apf_mj.planners.base.StepInfo` of the last step (None before).
@@ -54,6 +61,7 @@ class Servo:
         *,
         goal: Pose | None = None,
         tool: Tool | None = None,
+        period: float = 0.008,
     ):
         from .robot import robot_spec
 
@@ -66,6 +74,11 @@ class Servo:
         self.goal = goal
         self._planner = FastAPFPlanner(model, tuple(obstacles), goal, self.settings)
         self.last: StepInfo | None = None
+        if not (isinstance(period, (int, float)) and 0 < period < float("inf")):
+            raise ValueError(f"period: expected a finite number > 0 [s], got {period!r}")
+        self.period = float(period)
+        self._steps = 0
+        self._seen: dict[int, tuple[int, np.ndarray]] = {}  # index -> (step, centre)
         self.reset(arm.home_q)
 
     @property
@@ -89,9 +102,17 @@ class Servo:
         self.goal = goal
         self._planner.set_goal(goal)
 
-    def set_obstacle(self, index: int, obstacle) -> None:
-        """Obstacle ``index`` is now ``obstacle`` (the same kind: moved, turned or resized)."""
-        self._planner.set_obstacle(index, obstacle)
+    def set_obstacle(self, index: int, obstacle, velocity=None) -> None:
+        """Obstacle ``index`` is now ``obstacle`` (the same kind: moved, turned or resized),
+        moving at ``velocity`` [m/s]; None: estimated from the last call's centre if that call
+        was one step earlier, else zero."""
+        centre = np.asarray(getattr(obstacle, "center", (0.0, 0.0, 0.0)), dtype=float)
+        if velocity is None:
+            seen = self._seen.get(index)
+            if seen is not None and seen[0] == self._steps - 1:
+                velocity = (centre - seen[1]) / self.period
+        self._seen[index] = (self._steps, centre)
+        self._planner.set_obstacle(index, obstacle, velocity)
 
     def step(self, q_measured=None) -> np.ndarray:
         """One planner step; returns the joint target [rad], shape (n,).
@@ -110,4 +131,5 @@ class Servo:
             j = self._planner._joints
             self._planner.q = np.clip(q, j["q_min"], j["q_max"])
         self.last = self._planner.step()
+        self._steps += 1
         return self.last.q.copy()

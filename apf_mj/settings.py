@@ -68,6 +68,7 @@ PLANNER_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "joint_limit_distance": (0.0, 10.0, True),  # [rad] divides the distance to a limit
     "self_influence_distance": (0.0, _DIST, True),  # divides the self clearance
     "null_space_gain": (0.0, _GAIN, False),
+    "moving_lookahead": (0.0, 10.0, False),  # [s]
     # the ompl baseline (apf_mj/global_planning): its search time, margin, seed and motion limits
     "ompl_budget": (0.0, 600.0, True),  # [s] of RRT-Connect search per query
     "ompl_margin": (0.0, 1.0, False),  # [m]
@@ -161,6 +162,9 @@ class PlannerSettings:
     # Redundant arms (more than 6 joints; README, "Redundancy"): the repulsion and joint-limit
     # torques' null-space part, times this gain, is added to Eq. (14)
     null_space_gain: float = 5.0  # k_N
+    # Moving obstacles (README, "Moving obstacles"): a moving obstacle's critical points have the
+    # clearance they will have this long on at its velocity, d_e = d - tau max(0, v . n)
+    moving_lookahead: float = 0.3  # [s] tau
     # ompl baseline (README, "Global planning (OMPL)"): one RRT-Connect query at reset, the path
     # simplified and time-parameterised (ruckig) within these limits, then followed tick by tick.
     ompl_budget: float = 3.0  # [s] search time of the query; none found: the episode gives up

@@ -19,10 +19,20 @@ def has_display() -> bool:
     return True
 
 
-def view_episode(scenario, start_index: int = 0, *, mode: str = "physics", realtime: float = 1.0):
+def view_episode(
+    scenario,
+    start_index: int = 0,
+    *,
+    mode: str = "physics",
+    realtime: float = 1.0,
+    teleop: bool = False,
+):
     """Run one episode while MuJoCo's passive viewer shows it; returns the EpisodeResult.
 
-    ``realtime``: playback speed relative to real time, a finite number > 0.
+    ``realtime``: playback speed relative to real time, a finite number > 0 (the episode is
+    paced to the wall clock and counts the ticks that missed their period). ``teleop``: the
+    goal is a marker the user drags (:mod:`apf_mj.teleop`); the episode runs until the window
+    is closed.
     """
     if not (isinstance(realtime, (int, float)) and 0 < realtime < float("inf")):
         raise ApfMjError(f"realtime: expected a finite number > 0, got {realtime!r}")
@@ -35,10 +45,13 @@ def view_episode(scenario, start_index: int = 0, *, mode: str = "physics", realt
 
     from .episode import run_episode
     from .scene import build_scene
+    from .teleop import MarkerGoal, teleop_scenario
 
-    scene = build_scene(scenario)
-    period = scenario.simulation.control_period / realtime
-    state: dict[str, Any] = {"viewer": None, "next": time.perf_counter()}
+    if teleop:
+        scenario = teleop_scenario(scenario)
+    scene = build_scene(scenario, goal_marker=True if teleop else None)
+    goal_source = MarkerGoal(scene) if teleop else None
+    state: dict[str, Any] = {"viewer": None}
 
     def on_tick(model, data):
         if state["viewer"] is None:
@@ -46,13 +59,17 @@ def view_episode(scenario, start_index: int = 0, *, mode: str = "physics", realt
         v = state["viewer"]
         if not v.is_running():
             return False
-        v.sync()
-        state["next"] += period
-        time.sleep(max(0.0, state["next"] - time.perf_counter()))
+        v.sync()  # the viewer's drag moves the goal marker (a mocap body) here
         return True
 
     result, _ = run_episode(
-        scenario, start_index=start_index, mode=mode, scene=scene, on_tick=on_tick
+        scenario,
+        start_index=start_index,
+        mode=mode,
+        scene=scene,
+        on_tick=on_tick,
+        realtime=realtime,
+        goal_source=goal_source,
     )
     v = state["viewer"]
     while v is not None and v.is_running():  # keep the last frame until the window is closed

@@ -20,8 +20,11 @@ from apf_mj.sweep.rows import FEASIBILITY_COLUMNS, PROVENANCE_COLUMNS, column_ty
 #: that some variant sets (``variant_algorithm``, ``variant_escape`` here: the variant's value,
 #: else the base scenario's) after the keys, and the provenance ``sweep_name``,
 #: ``sweep_fingerprint`` (12 hex digits of ``Sweep.fingerprint``) and ``apf_mj_version`` at the
-#: end. The header is part of a results folder's fingerprint, so folders written before refuse
-#: to resume (exit 2, "columns" named).
+#: end. Issue 13 (teleoperation) added the step time's ``planner_step_us_p99`` and, after
+#: ``global_queries``, the tracking figures ``tracking_error_p50``, ``tracking_error_p95``,
+#: ``tracking_lag`` and ``missed_ticks`` (empty for a fixed goal and an unpaced run). The
+#: header is part of a results folder's fingerprint, so folders written before refuse to resume
+#: (exit 2, "columns" named).
 SWEEP_SPHERE_HEADER = (
     "episode variant variant_label start_index task_rows variant_algorithm variant_escape "
     "goal_x goal_y goal_z goal_qw "
@@ -32,8 +35,10 @@ SWEEP_SPHERE_HEADER = (
     "final_orientation_error contacts contact_steps first_contact_time floor_contacts "
     "self_contacts min_clearance min_clearance_link max_tracking_error local_minima escapes "
     "path_length "
-    "planner_step_us_p50 planner_step_us_p98 planner_step_us_mean planner_step_us_max "
+    "planner_step_us_p50 planner_step_us_p98 planner_step_us_p99 planner_step_us_mean "
+    "planner_step_us_max "
     "wall_time final_q1 final_q2 final_q3 final_q4 final_q5 final_q6 global_queries "
+    "tracking_error_p50 tracking_error_p95 tracking_lag missed_ticks "
     "sweep_name sweep_fingerprint apf_mj_version"
 ).split()
 

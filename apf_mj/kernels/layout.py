@@ -54,7 +54,8 @@ SELF_PAIR = np.dtype([("a", "i8"), ("b", "i8"), ("ra", "f8"), ("rb", "f8")])
 
 #: One repulsive field: its obstacle's kind (index into apf_mj.obstacles.ALL_KINDS) and packed
 #: parameters, the literal gantry variant flag, its influence distance rho_0 [m], the links it
-#: acts on (bit j: link j + 1) and whether it counts for the reported clearance (not the floor).
+#: acts on (bit j: link j + 1), whether it counts for the reported clearance (not the floor),
+#: and whether its obstacle moves, with its velocity [m/s] (README, "Moving obstacles").
 FIELD = np.dtype(
     [
         ("kind", "i8"),
@@ -63,6 +64,8 @@ FIELD = np.dtype(
         ("links", "i8"),
         ("obstacle", "i8"),
         ("prm", "f8", (PACK_SIZE,)),
+        ("moving", "i8"),
+        ("vel", "f8", (3,)),
     ]
 )
 
@@ -95,6 +98,7 @@ PARAMS = np.dtype(
         ("joint_limit_distance", "f8"),  # rho_q [rad]
         ("self_influence", "f8"),  # rho_s [m] of the self-collision repulsion
         ("null_space_gain", "f8"),  # k_N of the null-space term (arms with > 6 joints)
+        ("lookahead", "f8"),  # tau [s] of a moving obstacle's predicted clearance
         ("tcp", "f8", (3,)),  # the tool centre point in the flange frame [m]
         ("goal_pos", "f8", (3,)),
         ("goal_quat", "f8", (4,)),
@@ -227,6 +231,7 @@ def pack_params(settings, goal, tcp=(0.0, 0.0, 0.0)) -> np.ndarray:
     r["k_joint_limit"], r["joint_limit_distance"] = s.k_joint_limit, s.joint_limit_distance
     r["self_influence"] = s.self_influence_distance
     r["null_space_gain"] = s.null_space_gain
+    r["lookahead"] = s.moving_lookahead
     r["tcp"] = tcp
     r["profile"] = PROFILES[s.repulsion_profile]
     r["paper_weights"] = 1 if s.paper_weights else 0

@@ -92,22 +92,34 @@ def _field_force(fd, x, y, z, clear, radius, p, out):
 
 
 @njit
-def repel(p, fields, samples, link_index, rot, org, pts, skip_forces, t_rep, alpha, f_rep):
+def repel(p, fields, samples, link_index, rot, org, pts, skip_forces, t_rep, alpha, f_rep, t_mov):
     """Critical points and their repulsion (Eqs. 12, 13, 15) at the sampled points ``pts``.
 
-    Adds into ``t_rep`` (n,) the torques, into ``alpha`` (n,) the Eq. (15) weights and into
-    ``f_rep`` (3,) the summed force; with ``skip_forces`` (at the goal) only counts. Returns
-    (number of critical points, smallest sampled clearance to an obstacle [m]).
+    Adds into ``t_rep`` (n,) the torques of the standing obstacles, into ``t_mov`` (n,) those of
+    the moving ones (a field with ``moving`` set: never faded near the goal), into ``alpha`` (n,)
+    the Eq. (15) weights and into ``f_rep`` (3,) the summed force; with ``skip_forces`` (at the
+    goal) a standing obstacle's points are only counted. A moving field's critical point has the
+    clearance it will have ``lookahead`` seconds on if the obstacle keeps its velocity v,
+    d_e = d - tau max(0, v . n) (n: the outward normal at the point; README, "Moving
+    obstacles"), so a link is critical within rho_0 + tau |v|. Returns (number of critical
+    points, smallest sampled clearance to an obstacle [m], critical points of moving fields).
     """
     m = samples.shape[0]
     nlinks = link_index.shape[0]
     width = link_index.shape[1]
     clear = np.empty(m)
     force = np.empty(3)
+    nrm = np.empty(3)
     min_clear = np.inf
     n_crit = 0
+    n_mov = 0
     for f in range(fields.shape[0]):
         fd = fields[f]
+        moving = fd.moving == 1
+        reach = fd.influence
+        if moving:
+            v = fd.vel
+            reach = fd.influence + p.lookahead * math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
         for i in range(m):
             clear[i] = (
                 distance(fd.kind, fd.prm, pts[i, 0], pts[i, 1], pts[i, 2]) - samples[i].radius
@@ -130,18 +142,27 @@ def repel(p, fields, samples, link_index, rot, org, pts, skip_forces, t_rep, alp
                     best = clear[idx]
                     bi = idx
                     break
-            if bi < 0 or not best < fd.influence:
-                continue
-            n_crit += 1
-            if skip_forces:
+            if bi < 0 or not best < reach:
                 continue
             x, y, z = pts[bi, 0], pts[bi, 1], pts[bi, 2]
+            if moving:  # the clearance lookahead seconds on: d_e = d - tau max(0, v . n)
+                normal(fd.kind, fd.prm, x, y, z, nrm)
+                closing = fd.vel[0] * nrm[0] + fd.vel[1] * nrm[1] + fd.vel[2] * nrm[2]
+                if closing > 0.0:
+                    best = best - p.lookahead * closing
+                if not best < fd.influence:
+                    continue
+                n_mov += 1
+            n_crit += 1
+            if skip_forces and not moving:
+                continue
             _field_force(fd, x, y, z, best, samples[bi].radius, p, force)
             f_rep[0] += force[0]
             f_rep[1] += force[1]
             f_rep[2] += force[2]
-            add_point_torque(rot, org, lk, x, y, z, force, 1.0 / max(best, 1e-3), t_rep, alpha)
-    return n_crit, min_clear
+            inv = 1.0 / max(best, 1e-3)
+            add_point_torque(rot, org, lk, x, y, z, force, inv, t_mov if moving else t_rep, alpha)
+    return n_crit, min_clear, n_mov
 
 
 @njit
@@ -208,19 +229,23 @@ def apf_step(q, q_out, joints, capsules, samples, link_index, fields, pairs, par
     points_on(ends, samples, pts)
     reached = pos_err <= p.position_tolerance and ang_err <= p.orientation_tolerance
     t_rep = np.zeros(n)
+    t_mov = np.zeros(n)  # the moving obstacles' repulsion: not faded near the goal
     alpha = np.zeros(n)
     f_rep = np.zeros(3)
-    n_crit, min_clear = repel(
-        p, fields, samples, link_index, rot, org, pts, reached, t_rep, alpha, f_rep
+    n_crit, min_clear, n_mov = repel(
+        p, fields, samples, link_index, rot, org, pts, reached, t_rep, alpha, f_rep, t_mov
     )
+    # At the goal the arm holds (q_{n+1} = q_n) unless a moving obstacle comes within reach:
+    # then it moves away from that one alone (the standing ones' repulsion is faded out there).
+    hold = reached and n_mov == 0
     st.position_error, st.orientation_error, st.min_clearance = pos_err, ang_err, min_clear
     st.n_critical = n_crit
-    st.reached = 1 if reached else 0
+    st.reached = 1 if hold else 0
     st.local_minimum = st.escaping = st.escape_started = st.trapped = 0
     st.n_self = st.n_limit = 0
     for j in range(n):
         q_out[j] = q[j]
-    if reached:  # q_{n+1} = q_n
+    if hold:  # q_{n+1} = q_n
         st.self_clearance = self_clearance(pairs, ends)
         return
     # Self-collision (Eqs. 12, 13 between link pairs) and joint limits (Eq. 12 in joint space)
@@ -242,15 +267,36 @@ def apf_step(q, q_out, joints, capsules, samples, link_index, fields, pairs, par
     # the secondary terms z: weighted repulsion (Eqs. 13, 15) and the joint-limit term, faded
     # near the goal; for a redundant arm also their null-space part k_N (I - J^+ J) z, unfaded
     # (README, "Redundancy")
+    # near the goal; for a redundant arm also their null-space part k_N (I - J^+ J) z, unfaded
+    # (README, "Redundancy"); the moving obstacles' weighted repulsion z_m is never faded, and
+    # its share of the torque sets the step at least: s >= |z_m| / (|T_att + fade z| + |z_m|)
     z = np.empty(n)
+    z_m = np.empty(n)
     for j in range(n):
         a = alpha[j] if p.paper_weights == 1 else 1.0
         z[j] = a * t_rep[j] + t_lim[j]
+        z_m[j] = a * t_mov[j]
     ns = np.zeros(n)  # not faded near the goal: it does not move the TCP
     if n > TASK_DIM and p.null_space_gain > 0 and st.subgoal_mode == 0:
-        null_space_project(jac, z, ns)
+        if n_mov > 0:
+            zs = np.empty(n)
+            for j in range(n):
+                zs[j] = z[j] + z_m[j]
+            null_space_project(jac, zs, ns)
+        else:
+            null_space_project(jac, z, ns)
     for j in range(n):
         torque[j] = torque[j] + fade * z[j] + p.null_space_gain * ns[j]
+    if n_mov > 0:
+        n0 = 0.0
+        nm = 0.0
+        for j in range(n):
+            n0 += torque[j] * torque[j]
+            nm += z_m[j] * z_m[j]
+            torque[j] += z_m[j]
+        n0, nm = math.sqrt(n0), math.sqrt(nm)
+        if nm > 0.0:
+            scale = max(scale, nm / (n0 + nm))
     # Section 3: the local-minimum test, then the escape force
     if st.escape_left == 0 and win.trapped(meta, qs, steps, sums, p.minimum_threshold):
         st.local_minimum = 1

@@ -105,6 +105,9 @@ class APFPlanner:
         self._field_links = [f.links for f in table]
         self._counts = [f.counts for f in table]
         self._influence = [f.influence for f in table]
+        self._moving = np.zeros(len(table), dtype=bool)  # which fields' obstacles move
+        self._velocity = [np.zeros(3) for _ in table]  # ... and how fast [m/s]
+        self.obstacles = tuple(obstacles)
         self.goal_pos = np.asarray(goal.position, dtype=float)
         self.goal_quat = np.asarray(goal.quat, dtype=float)
         jnt = [model.joint(name).id for name in self.robot.joint_names]
@@ -117,6 +120,26 @@ class APFPlanner:
         self.reset(np.zeros(n))
 
     # -------------------------------------------------------------------------------------
+    def set_goal(self, goal) -> None:
+        """Plan toward ``goal`` (a :class:`~apf_mj.pose.Pose` of the TCP) from the next step on."""
+        self.goal_pos = np.asarray(goal.position, dtype=float)
+        self.goal_quat = np.asarray(goal.quat, dtype=float)
+
+    def set_obstacle(self, index: int, obstacle, velocity=None) -> None:
+        """Obstacle ``index`` is now ``obstacle`` (the same kind, moved), moving at ``velocity``
+        [m/s] (None: standing). A moving obstacle's repulsion is not faded near the goal and
+        looks ``moving_lookahead`` ahead (:mod:`apf_mj.kernels.step`)."""
+        from ..fields import make_field
+        from .base import check_obstacle_update
+
+        v = check_obstacle_update(self.obstacles, index, obstacle, velocity)
+        obstacles = list(self.obstacles)
+        obstacles[index] = obstacle
+        self.obstacles = tuple(obstacles)
+        self.fields[index] = make_field(obstacle, self.settings.gantry_field)
+        self._velocity[index] = v
+        self._moving[index] = bool(np.any(v != 0.0))
+
     def reset(self, q0) -> None:
         """Start planning from q0 [rad], shape (njoints,)."""
         self.q = np.clip(np.asarray(q0, dtype=float), self.q_min, self.q_max)
@@ -140,7 +163,9 @@ class APFPlanner:
     # -------------------------------------------------------------------------------------
     def critical_points(self):
         """Critical points at the current kinematics: (points (k,3), links (k,), clearance (k,),
-        radius (k,), field index (k,)); also the smallest sampled clearance."""
+        radius (k,), field index (k,)); also the smallest sampled clearance. A moving field's
+        clearance is the predicted one, d - tau max(0, v . n) (:mod:`apf_mj.kernels.step`)."""
+        s = self.settings
         smp = self.samples
         pts = smp.points()
         out_p, out_l, out_c, out_r, out_f = [], [], [], [], []
@@ -156,10 +181,25 @@ class APFPlanner:
             low = per_link.min(axis=1)
             j = np.argmax(per_link <= (low + _TIE)[:, None], axis=1)
             best = per_link[self._links - 1, j]
-            crit = (best < self._influence[fi]) & self._field_links[fi]
+            vel = self._velocity[fi]
+            moving = self._moving[fi]
+            reach = self._influence[fi]
+            if moving:
+                reach = reach + s.moving_lookahead * float(np.sqrt(vel @ vel))
+            crit = (best < reach) & self._field_links[fi]
             if not np.any(crit):
                 continue
             idx = smp.link_index[crit, j[crit]]
+            if moving:  # the clearance lookahead seconds on: d_e = d - tau max(0, v . n)
+                closing = self.fields[fi].obstacle.normals(pts[idx]) @ vel
+                eff = np.where(closing > 0.0, best[crit] - s.moving_lookahead * closing, best[crit])
+                keep = eff < self._influence[fi]
+                best = best.copy()
+                best[crit] = eff
+                crit[np.flatnonzero(crit)[~keep]] = False
+                idx = idx[keep]
+                if not len(idx):
+                    continue
             out_p.append(pts[idx])
             out_l.append(self._links[crit])
             out_c.append(best[crit])
@@ -195,27 +235,34 @@ class APFPlanner:
         )
         ang_err = quat_angle(self.goal_quat, quat)
         points, links, clear, radius, fidx, min_clear = self.critical_points()
+        n_crit = len(links)
         reached = att.position_error <= s.position_tolerance and ang_err <= s.orientation_tolerance
-        if reached:  # q_{n+1} = q_n
+        mov = self._moving[fidx] if len(fidx) else np.zeros(0, dtype=bool)
+        if reached and not mov.any():  # q_{n+1} = q_n
             return StepInfo(
                 self.q.copy(),
                 att.position_error,
                 ang_err,
                 True,
-                len(links),
+                n_crit,
                 min_clear,
                 self_clearance=self.self_pairs.clearance(),
             )
+        if reached:  # a moving obstacle within reach: only its repulsion acts at the goal
+            points, links, clear, radius, fidx = (a[mov] for a in (points, links, clear, radius, fidx))
+            mov = mov[mov]
 
         # Eq. (13) and the weights of Eq. (15) (see the module docstring).
         n = self.robot.njoints
         t_rep = np.zeros(n)
+        t_mov = np.zeros(n)  # the moving obstacles' repulsion: not faded near the goal
         alpha_rep = np.zeros(n) if s.paper_weights else np.ones(n)
         f_rep_sum = np.zeros(3)
         if len(links):
             forces = self.repulsive_forces(points, clear, radius, fidx)
             jac = kin.linear_jacobians(points, links)  # (k, 3, n)
-            t_rep = np.einsum("kij,ki->j", jac, forces)
+            t_rep = np.einsum("kij,ki->j", jac[~mov], forces[~mov])
+            t_mov = np.einsum("kij,ki->j", jac[mov], forces[mov])
             if s.paper_weights:
                 alpha_rep = (np.abs(jac).sum(axis=1) / np.maximum(clear, 1e-3)[:, None]).sum(0)
             f_rep_sum = forces.sum(axis=0)
@@ -245,10 +292,17 @@ class APFPlanner:
                 ** 2
             )
         z = alpha_rep * t_rep + t_lim  # the secondary terms (see the module docstring)
+        z_m = alpha_rep * t_mov  # the moving obstacles': never faded
+        moving = bool(mov.any())
         ns = np.zeros(n)  # not faded near the goal: it does not move the TCP
         if n > 6 and s.null_space_gain > 0:
-            ns = null_space_project(jac_flange, z)
+            ns = null_space_project(jac_flange, z + z_m if moving else z)
         torque = att.torque + fade * z + s.null_space_gain * ns  # Eq. (14), alpha_att = 1
+        if moving:  # the moving repulsion's share of the torque sets the step at least
+            n0, nm = float(np.sqrt(torque @ torque)), float(np.sqrt(z_m @ z_m))
+            torque = torque + z_m
+            if nm > 0.0:
+                scale = max(scale, nm / (n0 + nm))
 
         # Local minimum test over the horizon, then the escape force (Section 3).
         local_min = False
@@ -281,7 +335,7 @@ class APFPlanner:
             position_error=att.position_error,
             orientation_error=ang_err,
             reached=False,
-            n_critical=len(links),
+            n_critical=n_crit,
             min_clearance=min_clear,
             local_minimum=local_min,
             escaping=escaping,

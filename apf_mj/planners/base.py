@@ -16,7 +16,7 @@ from ..fields import RepulsiveField, make_field
 from ..obstacles import Floor, Obstacle
 from ..settings import PlannerSettings
 
-__all__ = ["Planner", "PlannerField", "StepInfo", "field_table"]
+__all__ = ["Planner", "PlannerField", "StepInfo", "check_obstacle_update", "field_table"]
 
 
 @dataclass
@@ -52,6 +52,12 @@ class Planner(Protocol):
     def step(self) -> StepInfo:
         """One step from ``q``; advances ``q`` unless the goal is reached."""
 
+    def set_goal(self, goal) -> None:
+        """Plan toward ``goal`` (a TCP :class:`~apf_mj.pose.Pose`) from the next step on."""
+
+    def set_obstacle(self, index: int, obstacle, velocity=None) -> None:
+        """Obstacle ``index`` is now ``obstacle`` (moved), moving at ``velocity`` [m/s]."""
+
     @property
     def local_minima(self) -> int:
         """Local minima detected since the last reset."""
@@ -59,6 +65,24 @@ class Planner(Protocol):
     @property
     def escapes(self) -> int:
         """Escape forces started since the last reset."""
+
+
+def check_obstacle_update(obstacles, index: int, obstacle, velocity) -> np.ndarray:
+    """Check a planner's ``set_obstacle(index, obstacle, velocity)``; returns the velocity as a
+    float array (3,) [m/s] (zeros for None). IndexError, TypeError or ValueError otherwise."""
+    if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+        raise TypeError(f"obstacle index: expected an int, got {index!r}")
+    if not 0 <= index < len(obstacles):
+        raise IndexError(f"obstacle index {index} out of range (0..{len(obstacles) - 1})")
+    if type(obstacle) is not type(obstacles[index]):
+        raise TypeError(
+            f"obstacle {index} is a {type(obstacles[index]).__name__}, got "
+            f"{type(obstacle).__name__}"
+        )
+    v = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"velocity: expected three finite numbers [m/s], got {velocity!r}")
+    return v
 
 
 @dataclass(frozen=True)

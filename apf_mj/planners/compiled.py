@@ -27,7 +27,7 @@ from ..kernels.step import apf_step
 from ..kinematics import Kinematics
 from ..local_minimum import LocalMinimumDetector
 from ..settings import PlannerSettings
-from .base import StepInfo, field_table
+from .base import StepInfo, check_obstacle_update, field_table
 
 __all__ = ["FastAPFPlanner"]
 
@@ -89,16 +89,12 @@ class FastAPFPlanner:
         p["goal_pos"] = np.asarray(goal.position, dtype=float)
         p["goal_quat"] = np.asarray(goal.quat, dtype=float)
 
-    def set_obstacle(self, index: int, obstacle) -> None:
+    def set_obstacle(self, index: int, obstacle, velocity=None) -> None:
         """Replace obstacle ``index`` (its field: the same kind, moved or resized) from the next
-        step on: a moving obstacle."""
-        if not 0 <= index < len(self.obstacles):
-            raise IndexError(f"obstacle index {index} out of range (0..{len(self.obstacles) - 1})")
-        if type(obstacle) is not type(self.obstacles[index]):
-            raise TypeError(
-                f"obstacle {index} is a {type(self.obstacles[index]).__name__}, got "
-                f"{type(obstacle).__name__}"
-            )
+        step on, moving at ``velocity`` [m/s] (None: standing). A moving obstacle's repulsion
+        is not faded near the goal and looks ``moving_lookahead`` ahead
+        (:func:`apf_mj.kernels.step.repel`)."""
+        v = check_obstacle_update(self.obstacles, index, obstacle, velocity)
         obstacles = list(self.obstacles)
         obstacles[index] = obstacle
         self.obstacles = tuple(obstacles)
@@ -107,6 +103,8 @@ class FastAPFPlanner:
         prm = np.asarray(obstacle.pack(), dtype=float)
         self._fields["prm"][index] = 0.0
         self._fields["prm"][index, : prm.size] = prm
+        self._fields["vel"][index] = v
+        self._fields["moving"][index] = 1 if np.any(v != 0.0) else 0
 
     def cancel_escape(self) -> None:
         """Stop the escape force now (apf-guided follows a global path instead)."""

@@ -73,6 +73,8 @@ class GuidedAPFPlanner:
         self.settings = settings
         self.apf = FastAPFPlanner(model, obstacles, goal, replace(settings, algorithm="apf"))
         kin = Kinematics(model)
+        self._kin = kin
+        self._stale = False
         self.robot = kin.robot
         self.goal = goal
         self.obstacles = tuple(obstacles)
@@ -96,6 +98,21 @@ class GuidedAPFPlanner:
     @property
     def escapes(self) -> int:
         return self.apf.escapes
+
+    def set_goal(self, goal) -> None:
+        """Plan toward ``goal`` from the next step on; the next global query plans to it."""
+        self.goal = goal
+        self.apf.set_goal(goal)
+
+    def set_obstacle(self, index: int, obstacle, velocity=None) -> None:
+        """Obstacle ``index`` moved: the APF layer sees it at once (with its velocity); the
+        global layer's next query plans around where it is then (a snapshot: it cannot
+        foresee the obstacle's motion)."""
+        self.apf.set_obstacle(index, obstacle, velocity)
+        obstacles = list(self.obstacles)
+        obstacles[index] = obstacle
+        self.obstacles = tuple(obstacles)
+        self._stale = True
 
     def reset(self, q0) -> None:
         self.apf.reset(q0)
@@ -135,6 +152,9 @@ class GuidedAPFPlanner:
 
     def _query(self, q) -> Feasibility:
         s = self.settings
+        if self._stale:  # an obstacle moved since the checker was built
+            self.checker = ValidityChecker(self._kin, self.obstacles, margin=s.ompl_margin)
+            self._stale = False
         self.global_queries += 1
         self.last_answer = answer = solve(
             self.robot,

@@ -79,6 +79,35 @@ class MinkPlanner:
         self.q_max = model.jnt_range[jnt, 1].copy()
         self.reset(np.zeros(n))
 
+    def set_goal(self, goal) -> None:
+        """Track ``goal`` (a TCP :class:`~apf_mj.pose.Pose`) from the next step on."""
+        self.task.set_target(
+            self._mink.SE3.from_rotation_and_translation(
+                self._mink.SO3(wxyz=np.asarray(goal.quat, dtype=float)),
+                np.asarray(goal.position, dtype=float),
+            )
+        )
+        self.goal_pos = np.asarray(goal.position, dtype=float)
+        self.goal_quat = np.asarray(goal.quat, dtype=float)
+
+    def set_obstacle(self, index: int, obstacle, velocity=None) -> None:
+        """Move obstacle ``index``'s mocap body in mink's own copy of the scene: its collision
+        limit then sees where the obstacle is (positions only; mink takes no velocity)."""
+        from ..motion import body_quat
+
+        body = self.configuration.model.body(f"obstacle_{index}")
+        mid = int(body.mocapid[0])
+        if mid < 0:
+            raise ValueError(
+                f"obstacle {index} is not a mocap body in this scene: give it a path (the "
+                "scenario's obstacle 'path') so that it can move"
+            )
+        data = self.configuration.data
+        data.mocap_pos[mid] = obstacle.center
+        data.mocap_quat[mid] = body_quat(obstacle)
+        self.configuration.update()
+        self._dynamic = True  # from now on it solves at the goal too: it may have to dodge
+
     def reset(self, q0) -> None:
         self.q = np.clip(np.asarray(q0, dtype=float), self.q_min, self.q_max)
         q = self.configuration.q.copy()
@@ -90,6 +119,7 @@ class MinkPlanner:
         self.local_minima = 0
         self.escapes = 0
         self.steps = 0
+        self._dynamic = False
 
     def step(self) -> StepInfo:
         s = self.settings
@@ -98,8 +128,8 @@ class MinkPlanner:
         ang_err = quat_angle(self.goal_quat, self.kin.tcp_quat())
         reached = pos_err <= s.position_tolerance and ang_err <= s.orientation_tolerance
         trapped = local_min = False
-        if not reached:
-            if self.detector.trapped():
+        if not reached or self._dynamic:  # (holding a goal among moving obstacles: solving)
+            if not reached and self.detector.trapped():
                 local_min = trapped = True
                 self.local_minima += 1
             if not trapped:
@@ -108,7 +138,8 @@ class MinkPlanner:
                 )
                 self.configuration.integrate_inplace(v, 1.0)
                 self.q = np.clip(self.configuration.q[self._adr], self.q_min, self.q_max)
-            self.detector.push(self.q)
+            if not reached:  # holding the goal is no local minimum
+                self.detector.push(self.q)
             self.steps += 1
         return StepInfo(
             q=self.q.copy(),

@@ -65,6 +65,13 @@ class OmplPlanner:
     def escapes(self) -> int:
         return 0
 
+    def set_goal(self, goal) -> None:
+        """Ignored: the baseline plans once, at :meth:`reset`, to the goal it had then."""
+
+    def set_obstacle(self, index: int, obstacle, velocity=None) -> None:
+        """Ignored: the baseline's path is planned once, at :meth:`reset`, around the obstacles
+        where they were then (a global planner offline; apf-guided replans)."""
+
     def reset(self, q0) -> None:
         from ..global_planning.oracle import solve
         from ..global_planning.trajectory import time_parameterise
