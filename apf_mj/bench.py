@@ -5,6 +5,9 @@
    until it stops, and each planner's ratio to mink.
    Then the compiled apf step on every arm's shipped scenes with this release's terms on
    (self-collision, joint limits, the null space of the 7-axis arm, a tool).
+   Then, in the moving scenes (teleop_gantry, moving_table, crossing_sphere), the compiled apf
+   step p50 / p98 / p99 and that of the whole tick's planner update (set_goal, set_obstacle
+   with the velocity, then the step), open loop as :class:`apf_mj.servo.Servo` runs it.
 2. Physics-verified episodes: control ticks per second (planner step + physics steps + contact
    read + recording) at the default 125 Hz control (4 physics steps per tick) and with one
    physics step per tick.
@@ -71,6 +74,54 @@ def _planner_steps(scene_name: str, overrides: dict, repeats: int) -> np.ndarray
         if rep:
             samples += local
     return np.asarray(samples) / 1000.0
+
+
+#: The moving scenes of the moving-scene figures (issue 13).
+MOVING_SCENES = ("teleop_gantry", "moving_table", "crossing_sphere")
+
+
+def _moving_steps(scene_name: str, repeats: int) -> dict:
+    """The apf step [us] and the tick's whole update (goal, obstacles, step) in a moving scene,
+    each tick at its time on the paths (open loop, as the servo)."""
+    from .motion import Motion
+
+    sc = load_scenario(scene_name, {"planner.algorithm": "apf", "planner.implementation": "fast"})
+    motion = Motion(sc)
+    scene = build_scene(sc)
+    planner = make_planner(scene.model, motion.obstacles(0.0), motion.goal(0.0), sc.planner)
+    q0 = sc.start_configurations()[0]
+    period = sc.simulation.control_period
+    step_us: list[float] = []
+    tick_us: list[float] = []
+    for rep in range(repeats + 1):  # the first run warms up
+        planner.reset(q0)
+        for k in range(sc.planner.max_steps):
+            t = k * period
+            t0 = time.perf_counter_ns()
+            if motion.goal_path is not None:
+                planner.set_goal(motion.goal(t))
+            for i in motion.moving:
+                planner.set_obstacle(i, motion.obstacle(i, t), motion.velocity(i, t))
+            t1 = time.perf_counter_ns()
+            info = planner.step()
+            t2 = time.perf_counter_ns()
+            if rep:
+                step_us.append((t2 - t1) / 1000.0)
+                tick_us.append((t2 - t0) / 1000.0)
+            if (info.reached and t >= motion.duration) or info.trapped:
+                break
+    s, u = np.asarray(step_us), np.asarray(tick_us)
+    return {
+        "scene": scene_name,
+        "robot": sc.robot,
+        "steps": len(s),
+        "step_p50": float(np.percentile(s, 50)),
+        "step_p98": float(np.percentile(s, 98)),
+        "step_p99": float(np.percentile(s, 99)),
+        "tick_p50": float(np.percentile(u, 50)),
+        "tick_p98": float(np.percentile(u, 98)),
+        "tick_p99": float(np.percentile(u, 99)),
+    }
 
 
 def _ticks(overrides: dict, repeats: int) -> dict:
@@ -228,6 +279,13 @@ def run_bench(*, repeats: int = 3, sweep_episodes: int = 20, sweeps: bool = True
                 "steps": len(us),
             }
         )
+    out["moving_step_us"] = []
+    for scene_name in MOVING_SCENES:
+        try:
+            load_scenario(scene_name)
+        except Exception:  # noqa: BLE001 - a scene this checkout does not ship
+            continue
+        out["moving_step_us"].append(_moving_steps(scene_name, repeats))
     out["episode_ticks"] = [
         _ticks({}, repeats),
         _ticks({"simulation.control_period": 0.002, "planner.step_size": 0.0025}, repeats),
@@ -264,6 +322,18 @@ def format_bench(b: dict) -> str:
             lines.append(
                 f"  {r['robot']:<6} {r['scene']:<20} {r['p50']:>12.1f}  {r['p98']:>7.1f}"
                 f"  {r['p99']:>7.1f}  {r['steps']:>5}"
+            )
+    if b.get("moving_step_us"):
+        lines += [
+            "",
+            "moving scenes [us]: apf step p50 / p98 / p99, and the whole tick's planner update",
+            "(set_goal + set_obstacle + step) p50 / p98 / p99",
+        ]
+        for r in b["moving_step_us"]:
+            lines.append(
+                f"  {r['scene']:<16} step {r['step_p50']:>5.1f} / {r['step_p98']:>5.1f} / "
+                f"{r['step_p99']:>5.1f}   tick {r['tick_p50']:>5.1f} / {r['tick_p98']:>5.1f} / "
+                f"{r['tick_p99']:>5.1f}   ({r['steps']} steps)"
             )
     lines += ["", "physics-verified episode (paper_gantry, contacts checked, recorded)"]
     for t in b["episode_ticks"]:

@@ -25,6 +25,10 @@ scenario's scene; reset/step follow dm_env's conventions (``dm_env.TimeStep``), 
   LAST with discount 1 (outcome "time_limit"), the state still has a value. A step that both
   terminates and reaches the time limit is a termination. :attr:`ApfTask.outcome` says which.
 
+A moving scene (:mod:`apf_mj.motion`) moves its mocap obstacles to where they are at the start
+of each control step, ``goal_pos`` / ``goal_quat`` are the goal where it is then, and reaching
+it terminates the episode only once every path has ended.
+
 :class:`APFPolicy` is the paper's planner as a policy, so ``env = load("paper_gantry")``,
 ``dm_control.viewer.launch(env, APFPolicy(env))`` shows it in dm_control's viewer.
 """
@@ -51,6 +55,7 @@ except ImportError as exc:  # pragma: no cover - exercised where dm-control is m
 
 from .clearance import ClearanceMonitor
 from .kinematics import Kinematics
+from .motion import Motion
 from .planners import make_planner
 from .rotations import quat_angle
 from .scenario import Scenario, load_scenario
@@ -81,6 +86,7 @@ class ApfTask(suite_base.Task):
         self.scenario = scenario
         self.start_index = start_index
         self.scene = build_scene(scenario)
+        self.motion = Motion(scenario)
         self.step_limit = scenario.planner.max_steps if step_limit is None else int(step_limit)
         if self.step_limit < 1:
             raise ApfMjError(f"step_limit: expected a whole number >= 1, got {self.step_limit}")
@@ -108,6 +114,7 @@ class ApfTask(suite_base.Task):
         with physics.reset_context():
             physics.data.qpos[self._adr] = q0
             physics.data.ctrl[:] = q0
+            self.scene.move(physics.data.ptr, 0.0, self.motion)
         self._monitor.reset()
         self._steps = 0
         self._contact = False
@@ -115,7 +122,13 @@ class ApfTask(suite_base.Task):
 
     def before_step(self, action, physics):
         physics.set_control(np.asarray(action, dtype=float))
+        if self.motion.active:  # the obstacles where they are at this step's start
+            self.scene.move(physics.data.ptr, float(physics.data.time), self.motion)
         self._steps += 1
+
+    def goal(self, physics):
+        """The goal where it is now (a moving goal follows its path)."""
+        return self.motion.goal(float(physics.data.time))
 
     def after_step(self, physics):
         data = physics.data.ptr
@@ -160,8 +173,11 @@ class ApfTask(suite_base.Task):
 
     def get_observation(self, physics):
         pos, quat = self._measure(physics)
+        t = float(physics.data.time)
+        for i in self.motion.moving:
+            self._monitor.set_obstacle(i, self.motion.obstacle(i, t))
         clear = self._monitor.update(physics.data.qpos[self._adr])
-        goal = self.scenario.goal
+        goal = self.motion.goal(t)
         return {
             "qpos": physics.data.qpos[self._adr].astype(np.float64),
             "qvel": physics.data.qvel[self._kin.joint_dof_adr].astype(np.float64),
@@ -176,7 +192,7 @@ class ApfTask(suite_base.Task):
 
     def _distance(self, physics) -> float:
         pos, _ = self._measure(physics)
-        return float(np.linalg.norm(np.asarray(self.scenario.goal.position) - pos))
+        return float(np.linalg.norm(np.asarray(self.goal(physics).position) - pos))
 
     def get_reward(self, physics):
         reward = -self._distance(physics)
@@ -188,9 +204,11 @@ class ApfTask(suite_base.Task):
             return 0.0
         pos, quat = self._measure(physics)
         ps = self.scenario.planner
+        goal = self.goal(physics)
         if (
-            np.linalg.norm(np.asarray(self.scenario.goal.position) - pos) <= ps.position_tolerance
-            and quat_angle(self.scenario.goal.quat, quat) <= ps.orientation_tolerance
+            float(physics.data.time) >= self.motion.duration
+            and np.linalg.norm(np.asarray(goal.position) - pos) <= ps.position_tolerance
+            and quat_angle(goal.quat, quat) <= ps.orientation_tolerance
         ):
             self.outcome = "reached"
             return 0.0
@@ -215,11 +233,14 @@ class APFPolicy:
     """The APF planner as a dm_control policy: ``policy(time_step) -> joint targets``.
 
     It plans in configuration space from its own target, as :func:`apf_mj.episode.run_episode`
-    does; a FIRST time step restarts it from the measured joints.
+    does; a FIRST time step restarts it from the measured joints. In a moving scene it sees the
+    goal and the obstacles where they are at each step, with the obstacles' velocities.
     """
 
     def __init__(self, env: control.Environment):
         task = env.task
+        self._env = env
+        self._motion = task.motion
         self._planner = make_planner(
             env.physics.model.ptr,
             task.scenario.obstacles,
@@ -231,6 +252,13 @@ class APFPolicy:
     def __call__(self, time_step) -> np.ndarray:
         if time_step.first():
             self._planner.reset(time_step.observation["qpos"])
+        m = self._motion
+        if m.active:
+            t = float(self._env.physics.data.time)
+            if m.goal_path is not None:
+                self._planner.set_goal(m.goal(t))
+            for i in m.moving:
+                self._planner.set_obstacle(i, m.obstacle(i, t), m.velocity(i, t))
         return self._planner.step().q
 
 

@@ -37,6 +37,7 @@ import numpy as np
 
 from .clearance import ClearanceMonitor, min_clearance
 from .kinematics import Kinematics
+from .motion import Motion
 from .planners import make_planner
 from .rotations import quat_angle
 from .scenario import Scenario
@@ -348,7 +349,12 @@ def run_episode(
     model = scene.model
     sim = scenario.simulation
     ps = scenario.planner
-    motion = scene.motion
+    motion = Motion(scenario)
+    if motion.moving != scene.motion.moving:
+        raise ValueError(
+            "scene: its moving obstacles (mocap bodies) are not the scenario's: build the scene "
+            "of this scenario (apf_mj.scene.build_scene)"
+        )
     moving = motion.moving  # indices of the obstacles that move
     tracks = motion.goal_path is not None
     if q0 is None:
@@ -492,7 +498,7 @@ def run_episode(
     # ---- the start and the goal --------------------------------------------------------
     data.qpos[adr] = q0
     data.ctrl[:] = q0
-    scene.move(data, 0.0)
+    scene.move(data, 0.0, motion)
     if scene.goal_mocap >= 0 and not tracks:
         scene.set_goal_marker(data, goal_now)
     mujoco.mj_forward(model, data)
@@ -568,14 +574,14 @@ def run_episode(
             data.ctrl[:] = target
             for _ in range(substeps):
                 if moving or tracks:
-                    scene.move(data, float(data.time))
+                    scene.move(data, float(data.time), motion)
                 mujoco.mj_step(model, data)
                 sense(target)
         else:
             data.qpos[adr] = target
             data.time += sim.control_period
             if moving or tracks:
-                scene.move(data, float(data.time))
+                scene.move(data, float(data.time), motion)
             mujoco.mj_forward(model, data)
             sense(target)
         why = diverged(target)
@@ -612,7 +618,7 @@ def run_episode(
         for _ in range(int(round(sim.settle_time / sim.control_period))):
             for _ in range(substeps):
                 if moving or tracks:
-                    scene.move(data, float(data.time))
+                    scene.move(data, float(data.time), motion)
                 mujoco.mj_step(model, data)
                 sense(target)
             why = diverged(target)

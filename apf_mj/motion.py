@@ -14,7 +14,6 @@ orientations, its ``quat``) replaced by the path's (:func:`obstacle_at`); every 
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -31,15 +30,8 @@ __all__ = ["Motion", "body_quat", "obstacle_at"]
 
 def obstacle_at(obstacle: Obstacle, path: Path3, t: float) -> Obstacle:
     """``obstacle`` moved to where ``path`` has it at time t [s] (its centre; its orientation
-    too when the path gives orientations)."""
-    c = path.position(t)
-    kw: dict = {"center": (float(c[0]), float(c[1]), float(c[2]))}
-    if path.oriented:
-        q = path.quat(t)
-        kw["quat"] = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
-        if any(p.name == "euler_zyx" for p in obstacle.PARAMS):
-            kw["euler_zyx"] = None
-    return replace(obstacle, **kw)  # type: ignore[type-var]
+    too when the path gives orientations): :meth:`~apf_mj.obstacles.Obstacle.moved`."""
+    return obstacle.moved(path.position(t), path.quat(t) if path.oriented else None)
 
 
 def body_quat(obstacle: Obstacle) -> np.ndarray:

@@ -158,14 +158,17 @@ class Path3:
             if "quat" in w:
                 quats.append(_quat(_vector(w["quat"], 4, f"{k}.quat", path), f"{k}.quat", path))
             elif "euler_zyx" in w:
-                e = _vector(w["euler_zyx"], 3, f"{k}.euler_zyx", path)
+                e = _angles(w["euler_zyx"], f"{k}.euler_zyx", path)
                 quats.append(matrix_to_quat(euler_zyx_to_matrix(*e)))
             else:
                 quats.append(np.array([1.0, 0.0, 0.0, 0.0]))
         given = sum(1 for w in waypoints if "quat" in w or "euler_zyx" in w)
         if 0 < given < len(waypoints):
             i = next(n for n, w in enumerate(waypoints) if "quat" not in w and "euler_zyx" not in w)
-            fail(f"{key}[{i}].quat", "an orientation in every waypoint or in none (quat or euler_zyx)")
+            fail(
+                f"{key}[{i}].quat",
+                "an orientation in every waypoint or in none (quat or euler_zyx)",
+            )
         return cls._build(times, positions, quats, key, path, oriented=given > 0)
 
     @classmethod
@@ -251,6 +254,28 @@ def _vector(v: Any, n: int, key: str, path) -> np.ndarray:
             raise ScenarioError(path, key, f"a list of {n} finite numbers", v)
         if abs(x) > _LIMIT:
             raise ScenarioError(path, key, f"numbers within +-{_LIMIT:g}", v)
+        out.append(float(x))
+    return np.array(out)
+
+
+def _angles(v: Any, key: str, path) -> np.ndarray:
+    """Three angles [rad]: numbers or expressions of pi ("pi/2"), as a scenario's poses take
+    them, each within +-4 pi."""
+    from .scenario import parse_angle
+
+    if not isinstance(v, (list, tuple)) or len(v) != 3:
+        raise ScenarioError(path, key, "a list of 3 angles [rad] (numbers or expressions of pi)", v)
+    out = []
+    for x in v:
+        if isinstance(x, str):
+            try:
+                x = parse_angle(x)
+            except ValueError as exc:
+                raise ScenarioError(path, key, f"angles ({exc})", v) from None
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise ScenarioError(path, key, "a list of 3 finite angles [rad]", v)
+        if abs(x) > 4 * math.pi:
+            raise ScenarioError(path, key, "angles within +-4 pi", v)
         out.append(float(x))
     return np.array(out)
 

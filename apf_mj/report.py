@@ -20,6 +20,10 @@ exact test on the discordant rows (a two-sided binomial test of "only A" among t
 ones at p = 1/2, :func:`mcnemar_exact`) with Holm's adjustment over the pairs, and per problem
 (``episode``) the wins, losses and ties (which variant reaches the goal from more of the
 problem's starts).
+
+A sweep with moving obstacles (an ``obstacleJ_speed`` column, :mod:`apf_mj.sweep.problems`) also
+gets the collision and success rates per variant against the obstacle's speed, in bins of
+0.1 m/s (:func:`by_speed`), and the tracking error of a moving goal where the rows have one.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from .errors import ApfMjError
 from .sweep.results import scan
 
 __all__ = [
+    "by_speed",
     "holm_adjust",
     "mcnemar_exact",
     "paired_comparison",
@@ -159,6 +164,79 @@ def summarize(rows: list[dict]) -> dict:
             "successes_after_escape": escaped_ok,
         }
     return out
+
+
+#: [m/s] the width of the speed bins of :func:`by_speed`.
+SPEED_BIN = 0.1
+
+
+def _speed(row: dict) -> float | None:
+    """The fastest moving obstacle's speed of a row [m/s] (None: no moving obstacle)."""
+    speeds = [
+        float(v) for k, v in row.items() if k.startswith("obstacle") and k.endswith("_speed") and v
+    ]
+    return max(speeds) if speeds else None
+
+
+def by_speed(rows: list[dict]) -> list[dict]:
+    """Per variant and obstacle-speed bin (``SPEED_BIN`` wide, [lo, hi)), over the valid rows:
+    their number, collisions (any contact) and successes, each rate with its 95 % Wilson
+    interval, and the median tracking error p95 [m] where the rows tracked a moving goal.
+    Empty for a sweep without moving obstacles."""
+    table: dict[tuple[str, int], list[dict]] = {}
+    order: dict[str, int] = {}
+    for r in rows:
+        v = _speed(r)
+        if v is None or r["outcome"] in INVALID:
+            continue
+        label = r.get("variant_label") or str(r["variant"])
+        order.setdefault(label, int(r["variant"]))
+        table.setdefault((label, int(math.floor(v / SPEED_BIN + 1e-9))), []).append(r)
+    out = []
+    for (label, b), rs in sorted(table.items(), key=lambda kv: (order[kv[0][0]], kv[0][1])):
+        hit = sum(1 for r in rs if _touched(r))
+        ok = sum(1 for r in rs if r["outcome"] == "reached")
+        track = _num(rs, "tracking_error_p95")
+        out.append(
+            {
+                "variant": label,
+                "speed_low": round(b * SPEED_BIN, 6),
+                "speed_high": round((b + 1) * SPEED_BIN, 6),
+                "valid": len(rs),
+                "collision": hit,
+                "collision_rate": hit / len(rs),
+                "collision_ci95": list(wilson_interval(hit, len(rs))),
+                "success": ok,
+                "success_rate": ok / len(rs),
+                "success_ci95": list(wilson_interval(ok, len(rs))),
+                "tracking_error_p95_median": float(np.median(track)) if len(track) else None,
+            }
+        )
+    return out
+
+
+def _speed_markdown(table: list[dict]) -> list[str]:
+    if not table:
+        return []
+    lines = [
+        "",
+        "## Against the moving obstacle's speed",
+        "",
+        "| variant | speed [m/s] | valid | collisions [95 % CI] | success [95 % CI] | "
+        "tracking error p95, median [m] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for t in table:
+        c_lo, c_hi = t["collision_ci95"]
+        s_lo, s_hi = t["success_ci95"]
+        track = t["tracking_error_p95_median"]
+        lines.append(
+            f"| `{t['variant']}` | {t['speed_low']:.1f}-{t['speed_high']:.1f} | {t['valid']} | "
+            f"{t['collision']} ({t['collision_rate']:.1%}) [{c_lo:.1%}, {c_hi:.1%}] | "
+            f"{t['success']} ({t['success_rate']:.1%}) [{s_lo:.1%}, {s_hi:.1%}] | "
+            f"{'-' if track is None else format(track, '.3f')} |"
+        )
+    return lines
 
 
 def mcnemar_exact(only_a: int, only_b: int) -> float:
@@ -285,7 +363,11 @@ def _labels_cell(s: dict) -> str:
 
 
 def _markdown(
-    summary: dict, meta: dict, problems: list[str] | tuple = (), paired: list[dict] | tuple = ()
+    summary: dict,
+    meta: dict,
+    problems: list[str] | tuple = (),
+    paired: list[dict] | tuple = (),
+    speeds: list[dict] | tuple = (),
 ) -> str:
     labels = list(summary)
     lines = [f"# Sweep report: {meta.get('name', '')}", ""]
@@ -372,6 +454,7 @@ def _markdown(
         "time of reached episodes (with the settling time in physics). Intervals are 95 % "
         "Wilson score intervals.",
     ]
+    lines += _speed_markdown(list(speeds))
     lines += _paired_markdown(list(paired))
     lines.append("")
     return "\n".join(lines)
@@ -538,6 +621,7 @@ def _write_set_report(out: Path, parts: list[dict], *, plots: bool) -> dict:
     """The report of a sweep set's folder: each part's, then one table of them all."""
     combined: dict = {}
     lines = [f"# Sweep set report: {out.name}", "", _SET_HEADER, _SET_RULE]
+    all_rows: list[dict] = []
     for part in parts:
         folder = out / part["name"]
         if not (folder / "episodes.csv").exists():
@@ -547,15 +631,22 @@ def _write_set_report(out: Path, parts: list[dict], *, plots: bool) -> dict:
         for label, s in summary.items():
             combined[f"{part['name']}: {label}"] = s
             lines.append(_set_row(part["name"], label, s))
+        all_rows += scan(folder / "episodes.csv", outcomes=ALL_OUTCOMES).rows
+    speeds = by_speed(all_rows)
+    if speeds:
+        lines += _speed_markdown(speeds)
+        lines[-len(speeds) - 4] = "## Against the moving obstacle's speed (every part)"
     lines += [
         "",
         "Success over feasible: over the rows the feasibility oracle labels `feasible`, 95 % "
-        "Wilson interval. Collisions: episodes with any robot-obstacle, robot-floor or self "
+        'Wilson interval ("of valid": a part without labels, e.g. a moving scene, over its '
+        "valid episodes). Collisions: episodes with any robot-obstacle, robot-floor or self "
         "contact. Each part's own report is in its folder.",
         "",
     ]
     try:
-        (out / "summary.json").write_text(json.dumps({"parts": combined}, indent=2, default=str))
+        doc = {"parts": combined, **({"by_speed": speeds} if speeds else {})}
+        (out / "summary.json").write_text(json.dumps(doc, indent=2, default=str))
         (out / "report.md").write_text("\n".join(lines))
     except OSError as exc:
         raise ApfMjError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
@@ -576,6 +667,9 @@ def _set_row(part: str, label: str, s: dict) -> str:
     if s.get("success_feasible_rate") is not None:
         lo, hi = s["success_feasible_ci95"]
         success = f"{s['success_feasible_rate']:.1%} [{lo:.1%}, {hi:.1%}]"
+    elif s.get("success_rate") is not None:  # no labels (a moving scene): over valid episodes
+        lo, hi = s["success_ci95"]
+        success = f"{s['success_rate']:.1%} [{lo:.1%}, {hi:.1%}] of valid"
     else:
         success = "-"
     step = (s.get("planner_step_us") or {}).get("p50")
@@ -621,10 +715,13 @@ def write_report(out_dir, *, plots: bool = True) -> dict:
         raise ApfMjError(f"{csv_path}: no episodes to report (run apf-mj sweep first)")
     summary = summarize(rows)
     paired = paired_comparison(rows)
+    speeds = by_speed(rows)
     doc = {"meta": meta, "variants": summary, "paired": paired, "data_problems": problems}
+    if speeds:
+        doc["by_speed"] = speeds
     try:
         (out / "summary.json").write_text(json.dumps(doc, indent=2, default=str))
-        (out / "report.md").write_text(_markdown(summary, meta, problems, paired))
+        (out / "report.md").write_text(_markdown(summary, meta, problems, paired, speeds))
         if plots:
             _plots(summary, rows, out, str(meta.get("name") or ""))
     except OSError as exc:

@@ -22,6 +22,7 @@ if TYPE_CHECKING:  # the heavy modules load when a function runs (a fast `apf-mj
     from .sweep import Sweep
 
 __all__ = [
+    "MOVING_SCENARIOS",
     "PAPER_SCENARIOS",
     "EpisodeRun",
     "demo",
@@ -35,6 +36,9 @@ __all__ = [
 
 #: The scenarios of ``apf-mj demo``: the paper's Tables 2 and 3.
 PAPER_SCENARIOS = ("paper_sphere", "paper_gantry")
+#: The moving scenes of the main job: what a reactive planner is for (README, "Moving
+#: obstacles").
+MOVING_SCENARIOS = ("teleop_gantry", "moving_table", "crossing_sphere")
 #: Outcomes that are no failure of the planner (``sweep_failure_videos`` skips them).
 _NOT_FAILURES = ("reached", "start_in_collision", "goal_in_collision", "unreachable", "error")
 
@@ -296,15 +300,15 @@ def demo(
     on_result: OnResult | None = None,
     on_output: OnOutput | None = None,
 ) -> bool:
-    """The main job: the paper's two scenarios (:data:`PAPER_SCENARIOS`), each summarised
-    (``on_summary`` gets :func:`scene_summary`'s text), run and rendered to ``OUT/NAME.mp4`` with
-    its plots (``OUT/NAME_CAMERA.mp4`` for another camera: :func:`output_stem`). True when every
-    episode reached its goal."""
+    """The main job: the paper's two scenarios (:data:`PAPER_SCENARIOS`), then the moving scenes
+    (:data:`MOVING_SCENARIOS`), each summarised (``on_summary`` gets :func:`scene_summary`'s
+    text), run and rendered to ``OUT/NAME.mp4`` with its plots (``OUT/NAME_CAMERA.mp4`` for
+    another camera: :func:`output_stem`). True when every episode reached its goal."""
     from .scenario import SCENARIO_DIR, load_scenario
 
     camera = video_settings.camera if video_settings is not None else None
     ok = True
-    for name in PAPER_SCENARIOS:
+    for name in (*PAPER_SCENARIOS, *MOVING_SCENARIOS):
         path = str(SCENARIO_DIR / f"{name}.toml")
         text = scene_summary(path)
         if on_summary is not None:
@@ -341,8 +345,24 @@ def scene_summary(scenario_or_path) -> str:
         f"  model: {m.nbody} bodies, {m.njnt} joints, {m.ngeom} geoms, {m.nmesh} meshes, "
         f"{m.nu} actuators, {m.nsensor} sensors, timestep {m.opt.timestep} s"
     )
+    paths = scenario.obstacle_paths or (None,) * len(scenario.obstacles)
     for i, o in enumerate(scenario.obstacles):
-        lines.append(f"  obstacle_{i}: {o!r}")
+        moving = paths[i]
+        lines.append(
+            f"  obstacle_{i}: {o!r}"
+            + (
+                ""
+                if moving is None
+                else f", moving along {len(moving)} waypoints from t = {moving.times[0]:g} s to "
+                f"{moving.duration:g} s"
+            )
+        )
+    if scenario.goal_path is not None:
+        gp = scenario.goal_path
+        lines.append(
+            f"  the goal moves along {len(gp)} waypoints from t = {gp.times[0]:g} s to "
+            f"{gp.duration:g} s; below, where it ends"
+        )
     starts = scenario.start_configurations()
     data = mujoco.MjData(m)
     point = "flange" if scenario.tool is None else "TCP"

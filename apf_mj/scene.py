@@ -69,9 +69,9 @@ class Scene:
 
         self.motion = Motion(self.scenario)
         # (mocap id, path) of each moving obstacle, and the goal marker's mocap id (or -1)
+        # (obstacle index, mocap id) of each moving obstacle
         self._moving = [
-            (int(m.body(self.obstacle_bodies[i]).mocapid[0]), self.motion.paths[i])
-            for i in self.motion.moving
+            (i, int(m.body(self.obstacle_bodies[i]).mocapid[0])) for i in self.motion.moving
         ]
         self.goal_mocap = int(m.body("goal").mocapid[0]) if self.goal_marker else -1
         # sensordata addresses of the "found" counts: read as one array every physics step
@@ -93,15 +93,20 @@ class Scene:
         """Contacts between two of the robot's own geoms (its self-collision pairs)."""
         return int(data.sensordata[self._self_adr])
 
-    def move(self, data: mujoco.MjData, t: float) -> None:
+    def move(self, data: mujoco.MjData, t: float, motion=None) -> None:
         """Put the moving obstacles' mocap bodies, and the goal marker when the goal follows a
-        path, where they are at time t [s] (call before ``mj_step`` / ``mj_forward``)."""
-        for mid, path in self._moving:
+        path, where they are at time t [s] (call before ``mj_step`` / ``mj_forward``).
+
+        ``motion``: the :class:`~apf_mj.motion.Motion` to follow (default this scene's
+        scenario's; a sweep reuses a scene for problems whose paths differ)."""
+        motion = motion or self.motion
+        for i, mid in self._moving:
+            path = motion.paths[i]
             data.mocap_pos[mid] = path.position(t)
             if path.oriented:
                 data.mocap_quat[mid] = path.quat(t)
-        if self.goal_mocap >= 0 and self.motion.goal_path is not None:
-            gp = self.motion.goal_path
+        if self.goal_mocap >= 0 and motion.goal_path is not None:
+            gp = motion.goal_path
             data.mocap_pos[self.goal_mocap] = gp.position(t)
             data.mocap_quat[self.goal_mocap] = gp.quat(t)
 
@@ -244,7 +249,13 @@ def build_scene(scenario: Scenario, *, goal_marker: bool | None = None) -> Scene
 
     model = spec.compile()
     return Scene(
-        scenario, spec, model, tuple(names), tuple(sensors), "contact_floor", goal_marker=goal_marker
+        scenario,
+        spec,
+        model,
+        tuple(names),
+        tuple(sensors),
+        "contact_floor",
+        goal_marker=goal_marker,
     )
 
 

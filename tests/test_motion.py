@@ -13,8 +13,8 @@ import pytest
 
 from apf_mj.clearance import min_clearance
 from apf_mj.episode import run_episode, tracking_figures
-from apf_mj.kinematics import Kinematics
 from apf_mj.errors import ScenarioError
+from apf_mj.kinematics import Kinematics
 from apf_mj.motion import Motion, obstacle_at
 from apf_mj.obstacles import Box, Sphere
 from apf_mj.paths import slerp
@@ -117,15 +117,28 @@ def test_obstacle_paths_move_centres_and_orientations():
     assert motion.velocity(0, 5.0) == pytest.approx([0.0, 0.0, 0.0])  # it has stopped
     assert motion.obstacle(1, 1.0) is sc.obstacles[1]  # standing
     # a sphere has no orientation: its path takes t and center only
-    bad = _doc(obstacles=[{"type": "sphere", "radius": 0.1, "path": [{"t": 0, "center": [0.5, 0, 0.3], "quat": [1, 0, 0, 0]}]}])  # noqa: E501
+    bad = _doc(
+        obstacles=[
+            {
+                "type": "sphere",
+                "radius": 0.1,
+                "path": [{"t": 0, "center": [0.5, 0, 0.3], "quat": [1, 0, 0, 0]}],
+            }
+        ]
+    )  # noqa: E501
     with pytest.raises(ScenarioError, match=r"obstacles\[0\].path\[0\].quat"):
         scenario_from_dict(bad)
 
 
 def test_paths_must_fit_the_episode():
     doc = _doc(
-        obstacles=[{"type": "sphere", "radius": 0.1, "path": [
-            {"t": 0, "center": [2.0, 0, 0.3]}, {"t": 100, "center": [3.0, 0, 0.3]}]}],  # noqa: E501
+        obstacles=[
+            {
+                "type": "sphere",
+                "radius": 0.1,
+                "path": [{"t": 0, "center": [2.0, 0, 0.3]}, {"t": 100, "center": [3.0, 0, 0.3]}],
+            }
+        ],  # noqa: E501
         planner={"max_steps": 1000},  # 8 s at 125 Hz
     )
     with pytest.raises(ScenarioError, match="planner.max_steps"):
@@ -252,7 +265,7 @@ def test_lookahead_makes_an_approaching_obstacle_critical_earlier():
 # ---- the compiled step and the reference agree in moving scenes -------------------------------
 @pytest.mark.parametrize("name", ["crossing_sphere", "moving_table", "teleop_gantry"])
 def test_every_moving_step_equals_the_reference(name):
-    sc = load_scenario(name, {"planner.max_steps": 1200})
+    sc = load_scenario(name)
     motion = Motion(sc)
     scene = build_scene(sc)
     ref = APFPlanner(scene.model, motion.obstacles(0.0), motion.goal(0.0), sc.planner)
@@ -261,7 +274,7 @@ def test_every_moving_step_equals_the_reference(name):
     ref.reset(q0)
     fast.reset(q0)
     mov = 0
-    for k in range(sc.planner.max_steps):
+    for k in range(1200):
         t = k * sc.simulation.control_period
         for p in (ref, fast):
             p.set_goal(motion.goal(t))
@@ -406,7 +419,9 @@ def test_mink_sees_a_moving_obstacle_where_it_is():
 def test_the_planner_kinematics_use_the_robots_own_model():
     """The servo plans on the robot's own model (no scene): the same as on the scene's."""
     sc = load_scenario("crossing_sphere")
-    a = FastAPFPlanner(robot_spec(sc.robot_description).compile(), sc.obstacles, sc.goal, sc.planner)
+    a = FastAPFPlanner(
+        robot_spec(sc.robot_description).compile(), sc.obstacles, sc.goal, sc.planner
+    )
     b = FastAPFPlanner(build_scene(sc).model, sc.obstacles, sc.goal, sc.planner)
     q = sc.start_configurations()[0]
     a.reset(q)
@@ -451,3 +466,132 @@ def test_view_teleop_needs_a_display(monkeypatch, capsys):
     monkeypatch.setattr("sys.platform", "linux")
     assert main(["view", "paper_gantry", "--teleop"]) == 2
     assert "display" in capsys.readouterr().err
+
+
+# ---- obstacles move fast, and validated -------------------------------------------------------
+@pytest.mark.parametrize("name", ["crossing_sphere", "moving_table", "paper_gantry"])
+def test_moved_equals_a_rebuilt_obstacle(name):
+    """Obstacle.moved (the fast copy of a moving obstacle) gives the obstacle that the kind's
+    constructor builds at that centre: the same packed parameters and distances."""
+    sc = load_scenario(name)
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-1.0, 1.0, (50, 3))
+    for o in sc.obstacles:
+        c = tuple(np.asarray(o.center) + [0.1, -0.2, 0.05])
+        fast, slow = o.moved(c), replace(o, center=c)
+        assert type(fast) is type(o) and fast.center == slow.center
+        assert np.array_equal(fast.pack(), slow.pack())
+        assert np.allclose(fast.distance(pts), slow.distance(pts), atol=1e-12)
+        assert o.center != fast.center  # the original stands where it was
+        with pytest.raises(ValueError, match="center"):
+            o.moved((np.nan, 0.0, 0.0))
+        with pytest.raises(ValueError, match="center"):
+            o.moved((1e3, 0.0, 0.0))
+    box = Box(center=(0.5, 0.0, 0.2), size=(0.2, 0.3, 0.1))
+    turned = box.moved((0.4, 0.1, 0.2), (math.cos(0.3), 0.0, 0.0, math.sin(0.3)))
+    assert np.array_equal(
+        turned.pack(), replace(box, center=(0.4, 0.1, 0.2), quat=turned.quat).pack()
+    )
+
+
+# ---- sweeps of moving obstacles ---------------------------------------------------------------
+def test_a_sweep_draws_the_crossings_and_rejects_unavoidable_ones():
+    from apf_mj.sweep import load_sweep
+    from apf_mj.sweep.problems import _Checker, _through_the_base, problem
+
+    sweep = load_sweep("sweep_moving_track")
+    checker = _Checker(sweep)
+    base_path = sweep.base.obstacle_paths[0]
+    speeds = []
+    for i in range(12):
+        sc, params = problem(sweep, i, checker)
+        path = sc.obstacle_paths[0]
+        shift = path.positions[0] - base_path.positions[0]
+        assert np.allclose(path.positions - base_path.positions, shift)  # one shift for all
+        assert -0.15 <= shift[0] <= 0.15 and shift[1] == 0 and -0.3 <= shift[2] <= 0.35
+        length = np.linalg.norm(np.diff(path.positions, axis=0), axis=1).sum()
+        speed = length / (path.times[-1] - path.times[0])
+        assert 0.1 <= speed <= 0.5 and 0.0 <= path.times[0] <= 5.0
+        assert params["obstacle0_speed"] == pytest.approx(speed)
+        assert params["obstacle0_delay"] == pytest.approx(path.times[0])
+        assert sc.obstacles[0].center == pytest.approx(path.positions[0])
+        assert 0.06 <= sc.obstacles[0].radius <= 0.15
+        assert _through_the_base(sc, checker, sc.start_configurations()[0]) == ""
+        speeds.append(speed)
+    assert np.ptp(speeds) > 0.1  # drawn, not fixed
+    # a path straight through the shoulder is refused as unavoidable
+    sc, _ = problem(sweep, 0, checker)
+    through = replace(
+        base_path,
+        positions=np.array([[-0.8, 0.0, 0.1], [0.8, 0.0, 0.1]]),
+        times=np.array([0.0, 4.0]),
+    )
+    sc = replace(sc, obstacle_paths=(through,))
+    assert "link 1" in _through_the_base(sc, checker, sc.start_configurations()[0])
+
+
+def test_a_moving_sweep_checks_its_ranges(tmp_path):
+    from apf_mj.sweep import load_sweep
+
+    def sweep(extra: str) -> str:
+        f = tmp_path / "s.toml"
+        f.write_text(
+            'name = "s"\nbase = "crossing_hold"\nepisodes = 2\nseed = 1\n[[obstacles]]\n'
+            "index = 0\n" + extra
+        )
+        return str(f)
+
+    with pytest.raises(ScenarioError, match="speed_low"):
+        load_sweep(sweep("speed_low = 0.0\nspeed_high = 0.5\n"))
+    with pytest.raises(ScenarioError, match="speed_low"):  # 1.8 m at 0.01 m/s: past the episode
+        load_sweep(sweep("speed_low = 0.01\nspeed_high = 0.5\n"))
+    with pytest.raises(ScenarioError, match="center_low"):  # a moving one's centre is its path's
+        load_sweep(sweep("center_low = [0, 0, 0]\ncenter_high = [0, 0, 0]\n"))
+    assert load_sweep(sweep("delay_low = 0.0\ndelay_high = 2.0\n")).obstacles[0].delay is not None
+
+
+def test_the_report_tabulates_collisions_against_speed(tmp_path):
+    from apf_mj.report import by_speed, write_report
+    from apf_mj.sweep import run_sweep
+
+    out = tmp_path / "r"
+    run_sweep("sweep_moving_hold", out, episodes=4, workers=1, progress=False)
+    table = by_speed(list(csv.DictReader(open(out / "episodes.csv"))))
+    assert table and {t["variant"] for t in table} == {
+        "algorithm=apf",
+        "algorithm=mink",
+        "algorithm=apf-guided",
+    }
+    assert sum(t["valid"] for t in table) == 12
+    for t in table:
+        assert 0.1 <= t["speed_low"] < t["speed_high"] <= 0.6
+        assert t["collision"] <= t["valid"] and 0 <= t["collision_rate"] <= 1
+    write_report(out, plots=False)
+    assert "Against the moving obstacle's speed" in (out / "report.md").read_text()
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert all(r["feasible"] == "" for r in rows)  # no oracle label for a moving scene
+    try:
+        import ompl  # noqa: F401
+    except ImportError:
+        return
+    assert all("moving scene" in r["feasible_reason"] for r in rows)
+
+
+# ---- dm_control -------------------------------------------------------------------------------
+def test_the_dm_control_environment_moves_its_obstacles():
+    pytest.importorskip("dm_control")
+    from apf_mj.dm_env import APFPolicy, load
+
+    env = load("crossing_sphere")
+    policy = APFPolicy(env)
+    ts = env.reset()
+    body = env.physics.model.body("obstacle_1").id
+    path = env.task.scenario.obstacle_paths[1]
+    steps = 0
+    while not ts.last():
+        ts = env.step(policy(ts))
+        steps += 1
+        if steps == 200:  # the mocap sphere where its path has it (set at the step's start)
+            t = env.physics.data.time - env.task.scenario.simulation.control_period
+            assert env.physics.data.xpos[body] == pytest.approx(path.position(t))
+    assert env.task.outcome == "reached" and env.physics.data.time >= path.duration

@@ -209,6 +209,31 @@ class Obstacle(abc.ABC):
                 return p
         raise KeyError(f"{cls.__name__} has no parameter {name!r}")
 
+    def moved(self, center, quat=None) -> Obstacle:
+        """This obstacle with its centre at ``center`` [m] (and, for a kind with an
+        orientation, turned to the quaternion ``quat``), its other parameters unchanged: an
+        obstacle moving along a path (:mod:`apf_mj.motion`). A new object, validated as the
+        kind's constructor validates; kinds override it with a faster copy."""
+        from dataclasses import replace
+
+        kw: dict[str, Any] = {"center": tuple(float(x) for x in center)}
+        if quat is not None:
+            kw["quat"] = tuple(float(x) for x in quat)
+            if any(p.name == "euler_zyx" for p in self.PARAMS):
+                kw["euler_zyx"] = None
+        return replace(self, **kw)  # type: ignore[type-var]
+
+    def _with_center(self, center) -> Obstacle:
+        """A copy with another centre (checked: three finite numbers within MAX_COORDINATE),
+        its cached ``_c`` updated when it has one: the fast path of :meth:`moved`."""
+        c = _fast_point(type(self).__name__, center)
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        object.__setattr__(new, "center", c)
+        if "_c" in self.__dict__:
+            object.__setattr__(new, "_c", np.asarray(c))
+        return new
+
     def pack(self) -> np.ndarray:
         """The kernels' parameters: float64, shape (len(PACK),), slot i named ``PACK[i]``."""
         raise NotImplementedError(f"{type(self).__name__} has no packed parameters")
@@ -262,6 +287,21 @@ class Obstacle(abc.ABC):
     @abc.abstractmethod
     def add_to_spec(self, spec: mujoco.MjSpec, name: str) -> None:
         """Add the obstacle to ``spec.worldbody`` as a static body ``name`` with named geoms."""
+
+
+def _fast_point(cls: str, value) -> tuple[float, float, float]:
+    """Three finite floats within +-MAX_COORDINATE (ValueError naming ``cls.center``)."""
+    try:
+        x, y, z = float(value[0]), float(value[1]), float(value[2])
+        ok = len(value) == 3
+    except (TypeError, ValueError, IndexError):
+        ok = False
+    if not ok or not all(math.isfinite(v) and abs(v) <= MAX_COORDINATE for v in (x, y, z)):
+        raise ValueError(
+            f"{cls}.center must be three finite numbers within +-{MAX_COORDINATE:g} m, got "
+            f"{value!r}"
+        )
+    return (x, y, z)
 
 
 def capsule_points(p0, p1, n: int) -> np.ndarray:

@@ -179,6 +179,13 @@ class Box(Obstacle):
         object.__setattr__(self, "_c", np.asarray(self.center))
         object.__setattr__(self, "_h", 0.5 * np.asarray(self.size))
 
+    def moved(self, center, quat=None) -> Obstacle:
+        """This box at ``center`` [m], turned to ``quat`` when given (validated then), its size
+        unchanged (:meth:`Obstacle.moved`)."""
+        if quat is not None:
+            return super().moved(center, quat)
+        return self._with_center(center)
+
     def pack(self) -> np.ndarray:
         """The kernels' parameters (slots named in :attr:`PACK`)."""
         return np.array(

@@ -221,6 +221,13 @@ class Gantry(Obstacle):
         object.__setattr__(self, "_hr", 0.5 * (r_out - r_in))  # rectangle half-width in r
         object.__setattr__(self, "_hz", 0.5 * self.length)  # rectangle half-height in z
 
+    def moved(self, center, quat=None) -> Obstacle:
+        """This gantry at ``center`` [m], its other parameters unchanged (:meth:`Obstacle.moved`;
+        a gantry path takes no orientation)."""
+        if quat is not None:
+            raise ValueError("Gantry: a path of a gantry takes no orientation")
+        return self._with_center(center)
+
     def pack(self) -> np.ndarray:
         """The kernels' parameters (slots named in :attr:`PACK`)."""
         return np.array(

@@ -85,6 +85,13 @@ class Sphere(Obstacle):
         object.__setattr__(self, "center", center)
         object.__setattr__(self, "radius", check_size("Sphere", "radius", self.radius))
 
+    def moved(self, center, quat=None) -> Obstacle:
+        """This sphere at ``center`` [m], its other parameters unchanged (:meth:`Obstacle.moved`;
+        a sphere path takes no orientation)."""
+        if quat is not None:
+            raise ValueError("Sphere: a path of a sphere takes no orientation")
+        return self._with_center(center)
+
     def pack(self) -> np.ndarray:
         """The kernels' parameters (slots named in :attr:`PACK`)."""
         return np.array([*self.center, self.radius], dtype=float)

@@ -249,7 +249,9 @@ class APFPlanner:
                 self_clearance=self.self_pairs.clearance(),
             )
         if reached:  # a moving obstacle within reach: only its repulsion acts at the goal
-            points, links, clear, radius, fidx = (a[mov] for a in (points, links, clear, radius, fidx))
+            points, links, clear, radius, fidx = (
+                a[mov] for a in (points, links, clear, radius, fidx)
+            )
             mov = mov[mov]
 
         # Eq. (13) and the weights of Eq. (15) (see the module docstring).

@@ -7,6 +7,7 @@ episode loop (:mod:`apf_mj.episode`) sends each step's ``q`` to the position ser
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -79,8 +80,10 @@ def check_obstacle_update(obstacles, index: int, obstacle, velocity) -> np.ndarr
             f"obstacle {index} is a {type(obstacles[index]).__name__}, got "
             f"{type(obstacle).__name__}"
         )
-    v = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
+    if velocity is None:
+        return np.zeros(3)
+    v = np.asarray(velocity, dtype=float)
+    if v.shape != (3,) or not (math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])):
         raise ValueError(f"velocity: expected three finite numbers [m/s], got {velocity!r}")
     return v
 

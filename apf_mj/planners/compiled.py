@@ -53,6 +53,9 @@ class FastAPFPlanner:
         self._link_index = samples.link_index.astype(np.int64)
         self.obstacles = tuple(obstacles)
         self._fields = np.array([f.packed() for f in field_table(obstacles, settings, n)])
+        # views into the fields' records, written by set_obstacle
+        self._prm, self._vel = self._fields["prm"], self._fields["vel"]
+        self._moving = self._fields["moving"]
         self._pairs = pack_self_pairs(self.robot, kin, settings.self_collision)
         self._params = pack_params(settings, goal, self.robot.tcp_offset)
         self._state = np.zeros(1, STATE)
@@ -100,11 +103,12 @@ class FastAPFPlanner:
         self.obstacles = tuple(obstacles)
         # field index = obstacle index (field_table: the obstacles first, then the floor); the
         # kind, influence and links stay, only the packed parameters change
-        prm = np.asarray(obstacle.pack(), dtype=float)
-        self._fields["prm"][index] = 0.0
-        self._fields["prm"][index, : prm.size] = prm
-        self._fields["vel"][index] = v
-        self._fields["moving"][index] = 1 if np.any(v != 0.0) else 0
+        prm = obstacle.pack()
+        row = self._prm[index]
+        row[prm.size :] = 0.0
+        row[: prm.size] = prm
+        self._vel[index] = v
+        self._moving[index] = 1 if (v[0] != 0.0 or v[1] != 0.0 or v[2] != 0.0) else 0
 
     def cancel_escape(self) -> None:
         """Stop the escape force now (apf-guided follows a global path instead)."""

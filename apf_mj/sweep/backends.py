@@ -80,7 +80,11 @@ def _scene_for(sc: Scenario):
 
 
 def _scene_key(sc: Scenario) -> str:
-    return repr((sc.obstacles, sc.simulation))
+    """What a scene depends on: the obstacles, which of them move (mocap bodies), whether the
+    goal moves (a marker) and the simulation settings; not the paths, which the episode
+    follows itself."""
+    moving = tuple(p is not None for p in sc.obstacle_paths)
+    return repr((sc.obstacles, moving, sc.goal_path is not None, sc.simulation))
 
 
 def _ompl_installed() -> bool:
@@ -118,6 +122,8 @@ def _label(i: int, k: int, sc: Scenario, scene, q0) -> dict:
     raises has an empty ``feasible`` and the error as its reason, never an error row."""
     if not _ompl_installed():
         return {}
+    if sc.moving:  # the oracle plans among standing obstacles: no label for a moving scene
+        return feasibility_cells(error="a moving scene: the oracle answers for standing obstacles")
     labels = _CACHE.setdefault("labels", {})
     if (i, k) in labels:
         return labels[(i, k)]

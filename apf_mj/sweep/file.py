@@ -51,6 +51,11 @@ class ObstacleRanges:
     ranges: tuple[tuple[str, Range], ...] = ()
     between: Range | None = None
     offset: float = 0.0
+    # a moving obstacle (its base has a path): every waypoint's centre shifted by a drawn
+    # vector [m], the path retimed to a drawn constant speed [m/s] from a drawn start time [s]
+    path_shift: Range | None = None
+    speed: Range | None = None
+    delay: Range | None = None
 
     def range(self, name: str) -> Range | None:
         """The range of parameter ``name``, or None."""
@@ -113,11 +118,23 @@ def _fmt(x) -> str:
     return str(x).lower() if isinstance(x, bool) else str(x)
 
 
-def _range_keys(kind) -> set[str]:
+#: The range keys of a moving obstacle (one whose base has a ``path``), without _low / _high.
+PATH_RANGES = ("path_shift", "speed", "delay")
+#: [m/s] the largest speed a sweep may retime a path to, and [s] the latest start.
+MAX_SPEED = 10.0
+MAX_DELAY = 600.0
+
+
+def _range_keys(kind, moving: bool = False) -> set[str]:
     """The keys of an obstacle range table for obstacles of class ``kind``: ``index``,
     ``<param>_low``/``<param>_high`` of its rangeable parameters, and ``between_low``,
-    ``between_high``, ``offset`` if it has a between placement (``SWEEP_BETWEEN``)."""
+    ``between_high``, ``offset`` if it has a between placement (``SWEEP_BETWEEN``); for a
+    ``moving`` one (a path) the :data:`PATH_RANGES` instead of a centre or a between."""
     names = [p.name for p in kind.PARAMS if p.rangeable]
+    if moving:
+        names = [n for n in names if n != "center"] + list(PATH_RANGES)
+        keys = {"index"} | {f"{k}_{e}" for k in names for e in ("low", "high")}
+        return keys
     if kind.SWEEP_BETWEEN is not None:
         names.append("between")
     keys = {"index"} | {f"{k}_{e}" for k in names for e in ("low", "high")}
@@ -257,17 +274,21 @@ def load_sweep(path: str | Path) -> Sweep:
             )
         obstacle = base.obstacles[idx]
         kind = type(obstacle)  # its PARAMS say which ranges it takes
+        moving = bool(base.obstacle_paths) and base.obstacle_paths[idx] is not None
         r.check_keys(
-            od, _range_keys(kind), f"{key}.", f"the range table of a {kind.KIND} (obstacle {idx})"
+            od,
+            _range_keys(kind, moving),
+            f"{key}.",
+            f"the range table of a {'moving ' if moving else ''}{kind.KIND} (obstacle {idx})",
         )
         ranges = {}
         for prm in kind.PARAMS:
-            if prm.rangeable:
+            if prm.rangeable and not (moving and prm.name == "center"):
                 rr = _range(r, od, prm.name, f"{key}.", prm.size, angle=prm.kind == "angles")
                 if rr is not None:
                     ranges[prm.name] = rr
         between = offset = None
-        if kind.SWEEP_BETWEEN is not None:
+        if kind.SWEEP_BETWEEN is not None and not moving:
             between = _range(r, od, "between", f"{key}.", 1)
             offset = r.number(od.get("offset", 0.0), f"{key}.offset")
             if not 0 <= offset <= MAX_OFFSET:
@@ -282,9 +303,25 @@ def load_sweep(path: str | Path) -> Sweep:
                     if not BETWEEN[0] <= v <= BETWEEN[1]:
                         r.fail(f"{key}.between_{end}", f"a fraction in {list(BETWEEN)}", v)
         _check_obstacle_ranges(r, key, obstacle, ranges)
+        path_kw: dict = {}
+        if moving:
+            path_kw["path_shift"] = _range(r, od, "path_shift", f"{key}.", 3)
+            for name, hi in (("speed", MAX_SPEED), ("delay", MAX_DELAY)):
+                rr = _range(r, od, name, f"{key}.", 1)
+                if rr is not None:
+                    lo = rr.low[0]
+                    if not (0 < lo if name == "speed" else 0 <= lo) or not rr.high[0] <= hi:
+                        unit = "m/s" if name == "speed" else "s"
+                        r.fail(f"{key}.{name}_low", f"a range within (0, {hi:g}] {unit}", lo)
+                path_kw[name] = rr
+            _check_path_time(r, key, base, base.obstacle_paths[idx], path_kw)
         obstacles.append(
             ObstacleRanges(
-                index=idx, ranges=tuple(ranges.items()), between=between, offset=offset or 0.0
+                index=idx,
+                ranges=tuple(ranges.items()),
+                between=between,
+                offset=offset or 0.0,
+                **path_kw,
             )
         )
 
@@ -343,6 +380,24 @@ def load_sweep(path: str | Path) -> Sweep:
         document=data,
         base_document=base_document,
     )
+
+
+def _check_path_time(r: Reader, key: str, base: Scenario, path, kw: dict) -> None:
+    """The slowest and latest drawn path must end within the base's episode (max_steps control
+    ticks), or its episodes would stop before the obstacle has passed."""
+    shifted = path.positions  # a shift does not change the length
+    length = float(np.linalg.norm(np.diff(shifted, axis=0), axis=1).sum())
+    span = float(path.times[-1] - path.times[0])
+    if kw.get("speed") is not None:
+        span = length / kw["speed"].low[0]
+    start = float(path.times[0]) if kw.get("delay") is None else kw["delay"].high[0]
+    budget = base.planner.max_steps * base.simulation.control_period
+    if start + span > budget:
+        r.fail(
+            f"{key}.speed_low",
+            f"paths that end within the base's episode ({budget:g} s: planner.max_steps "
+            f"control periods); the slowest, latest one ends at {start + span:g} s",
+        )
 
 
 def _drawn(param, value):

@@ -82,9 +82,17 @@ def problem(sweep: Sweep, i: int, checker: _Checker | None = None) -> tuple[Scen
             pose = _pose(sweep.start_position.draw(rng), sweep.start_euler.draw(rng))
             sc = replace(sc, start=Start(pose=pose, ik="all"))
         obstacles = list(sc.obstacles)
+        paths = list(sc.obstacle_paths)
         for o in sweep.obstacles:
             obstacles[o.index] = _draw_obstacle(o, obstacles[o.index], sc, checker, rng)
-        sc = replace(sc, obstacles=tuple(obstacles))
+            base_path = paths[o.index] if paths else None
+            if base_path is not None:  # a moving one: its path is drawn too
+                drawn = _draw_path(o, base_path, rng)
+                paths[o.index] = drawn
+                obstacles[o.index] = replace(  # type: ignore[type-var]
+                    obstacles[o.index], center=tuple(drawn.positions[0])
+                )
+        sc = replace(sc, obstacles=tuple(obstacles), obstacle_paths=tuple(paths))
         ok, why = _valid(sc, checker, checker.ik)
         if ok or not sweep.reject_collisions or tries >= _MAX_TRIES:
             break
@@ -116,6 +124,25 @@ def _draw_obstacle(o: ObstacleRanges, current, sc: Scenario, checker, rng):
     return _with_params(current, kw)  # load_sweep checked that every draw is a valid obstacle
 
 
+def _draw_path(o: ObstacleRanges, path, rng):
+    """A moving obstacle's path with the drawn shift (every centre), speed (the path retimed to
+    this constant speed along its length) and delay (its first waypoint's time), in that
+    order; what the sweep does not range stays the base's."""
+    from ..paths import Path3
+
+    positions = path.positions
+    if o.path_shift is not None:
+        positions = positions + np.asarray(o.path_shift.draw(rng))
+    times = path.times
+    if o.speed is not None:
+        v = float(o.speed.draw(rng)[0])
+        seg = np.linalg.norm(np.diff(positions, axis=0), axis=1)
+        times = times[0] + np.concatenate([[0.0], np.cumsum(seg) / v])
+    if o.delay is not None:
+        times = times - times[0] + float(o.delay.draw(rng)[0])
+    return Path3(np.asarray(times, dtype=float), positions, path.quats, path.oriented)
+
+
 def _valid(sc: Scenario, checker: _Checker, ik_all) -> tuple[bool, str]:
     starts = (
         sc.start_configurations()  # joint angles: q or q_list
@@ -129,9 +156,50 @@ def _valid(sc: Scenario, checker: _Checker, ik_all) -> tuple[bool, str]:
     goals = ik_all(sc.goal.matrix()) if sc.goal_q is None else np.array([sc.goal_q])
     if len(goals) == 0:
         return False, "the goal pose has no IK solution"
-    if not any(checker.free(q, sc.obstacles) for q in goals):
+    final = sc.obstacles
+    if sc.moving:  # the goal among the obstacles where they end
+        from ..motion import Motion
+
+        final = Motion(sc).obstacles(sc.motion_duration)
+    if not any(checker.free(q, final) for q in goals):
         return False, "every goal configuration touches an obstacle or the floor"
+    why = _through_the_base(sc, checker, starts[0])
+    if why:
+        return False, why
     return True, ""
+
+
+#: [m] a moving obstacle's path must keep this clear of the arm's first link (sweeps).
+BASE_MARGIN = 0.1
+
+
+def _through_the_base(sc: Scenario, checker: _Checker, q) -> str:
+    """Why a moving obstacle's path makes a collision unavoidable, or "": it comes within
+    :data:`BASE_MARGIN` of a capsule of link 1 (the base and shoulder, which only turn about
+    the vertical axis and cannot make way), sampled every centimetre along the path."""
+    paths = sc.obstacle_paths or ()
+    if not any(p is not None for p in paths):
+        return ""
+    from ..motion import obstacle_at
+
+    checker.kin.update(q)
+    kin = checker.kin
+    segs = kin.capsule_segments()
+    first = np.flatnonzero(kin.capsule_link == 1)
+    for j, path in enumerate(paths):
+        if path is None:
+            continue
+        length = float(np.linalg.norm(np.diff(path.positions, axis=0), axis=1).sum())
+        for t in np.linspace(path.times[0], path.times[-1], max(2, int(length / 0.01) + 1)):
+            o = obstacle_at(sc.obstacles[j], path, float(t))
+            for c in first:
+                d = o.capsule_distance(segs[c, 0], segs[c, 1], kin.capsule_radius[c])
+                if d < BASE_MARGIN:
+                    return (
+                        f"obstacle {j}'s path comes within {BASE_MARGIN:g} m of the arm's "
+                        f"{kin.capsule_names[c]} (link 1 cannot make way)"
+                    )
+    return ""
 
 
 def _params(sc: Scenario) -> dict:
@@ -145,9 +213,19 @@ def _params(sc: Scenario) -> dict:
         p[f"goal_{k}"] = x
     for k, x in zip(("w", "x", "y", "z"), sc.goal.quat):
         p[f"goal_q{k}"] = x
+    paths = sc.obstacle_paths or (None,) * len(sc.obstacles)
     for j, o in enumerate(sc.obstacles):
         for k, v in _obstacle_fields(o).items():
             p[f"obstacle{j}_{k}"] = v
+        path = paths[j]
+        if path is not None:  # a moving one: where it starts and ends, how fast, when
+            for end, c in (("start", path.positions[0]), ("end", path.positions[-1])):
+                for k, x in zip("xyz", c):
+                    p[f"obstacle{j}_path_{end}_{k}"] = float(x)
+            length = float(np.linalg.norm(np.diff(path.positions, axis=0), axis=1).sum())
+            span = float(path.times[-1] - path.times[0])
+            p[f"obstacle{j}_speed"] = length / span if span > 0 else 0.0
+            p[f"obstacle{j}_delay"] = float(path.times[0])
     return p
 
 
