@@ -105,6 +105,8 @@ _EXPORTS = {
     "Servo": "servo",
     "Pose": "pose",
     "Tool": "robots",
+    "Motion": "motion",
+    "Path3": "paths",
 }
 
 # (spelled out for linters and editors; tests/test_cli.py checks it against _EXPORTS)
@@ -112,6 +114,8 @@ __all__ = [
     "ApfMjError",
     "EpisodeResult",
     "EpisodeRun",
+    "Motion",
+    "Path3",
     "PlannerSettings",
     "Pose",
     "ROBOTS",
@@ -148,6 +152,8 @@ __all__ = [
 if _TYPE_CHECKING:  # what type checkers and editors see; at run time __getattr__ loads them
     from .episode import EpisodeResult, Trajectory, run_episode
     from .errors import ApfMjError, ScenarioError
+    from .motion import Motion
+    from .paths import Path3
     from .pose import Pose
     from .render import VideoSettings, render_frames, write_video
     from .report import summarize, write_report

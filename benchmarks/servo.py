@@ -1,5 +1,6 @@
 """What one servo call costs (apf_mj.servo.Servo): set_goal + step(q_measured), and the same with
-set_obstacle too (a moving sphere), p50 / p99 / max [us] over 20,000 calls per scene.
+set_obstacle too (the scene's first obstacle moving up and down, moved with ``Obstacle.moved``
+and given its velocity, as a tracker would), p50 / p99 / max [us] over 20,000 calls per scene.
 
     .venv/bin/python benchmarks/servo.py
 """
@@ -7,7 +8,6 @@ set_obstacle too (a moving sphere), p50 / p99 / max [us] over 20,000 calls per s
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 
 import numpy as np
 
@@ -30,7 +30,8 @@ def measure(name: str, move_obstacle: bool) -> np.ndarray:
         servo.set_goal(Pose(position=tuple(g + 0.01 * np.sin(k / 500)), quat=sc.goal.quat))
         if move_obstacle and sc.obstacles:
             c = np.asarray(sc.obstacles[0].center) + [0.0, 0.0, 0.01 * np.cos(k / 500)]
-            servo.set_obstacle(0, replace(sc.obstacles[0], center=tuple(c)))
+            v = (0.0, 0.0, -0.01 * np.sin(k / 500) / 500 / 0.008)  # [m/s] at 125 Hz
+            servo.set_obstacle(0, sc.obstacles[0].moved(c), velocity=v)
         q = servo.step(q)  # closed loop on "measured" = the last target
         if k >= 200:
             out[k - 200] = (time.perf_counter_ns() - t0) / 1000
