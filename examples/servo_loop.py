@@ -5,7 +5,8 @@ where the goal and the sphere are, sends the target, and sleeps until the next d
 Here the arm is ideal (the measured joints are the last target); on a real arm read them from
 its driver and send ``q_target`` to its position interface. The step is per call: at 500 Hz use
 ``step_size = 0.0025`` rad for the 1.25 rad/s that 0.01 rad gives at 125 Hz. It prints the
-calls that missed their deadline and what a call cost.
+calls that missed their deadline and what a call cost (paced by sleeping, a call costs about
+twice what it does back to back: the core wakes cold; README, "A servo API").
 
     .venv/bin/python examples/servo_loop.py [--seconds 5] [--rate 500]
 """
@@ -65,9 +66,10 @@ def main() -> None:
         f"{missed} missed their deadline; a call took p50 {np.percentile(us, 50):.0f} us, "
         f"p99 {np.percentile(us, 99):.0f} us, max {us.max():.0f} us"
     )
+    last = servo.last
     print(
-        f"the arm made way by up to {moved:.3f} rad and is back within "
-        f"{float(np.abs(q - goal_q).max()):.4f} rad of its pose"
+        f"the arm made way by up to {moved:.3f} rad (a joint) and ended "
+        f"{1000 * last.position_error:.1f} mm / {last.orientation_error:.3f} rad from its pose"
     )
 
 
