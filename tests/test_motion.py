@@ -595,3 +595,25 @@ def test_the_dm_control_environment_moves_its_obstacles():
             t = env.physics.data.time - env.task.scenario.simulation.control_period
             assert env.physics.data.xpos[body] == pytest.approx(path.position(t))
     assert env.task.outcome == "reached" and env.physics.data.time >= path.duration
+
+
+def test_bad_paths_on_the_command_line_are_one_line_and_exit_2(tmp_path, capsys):
+    from apf_mj.cli import main
+
+    f = tmp_path / "s.toml"
+    f.write_text(
+        'name = "s"\n[start]\nq = ["-pi/1.7", "-pi/3", "pi/4", "pi/6", "pi/4", "pi/20"]\n'
+        '[goal_path]\ncsv = "missing.csv"\n'
+    )
+    assert main(["check", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "missing.csv" in err and "goal_path.csv" in err and "Traceback" not in err
+    f.write_text(
+        'name = "s"\n[start]\nq = ["-pi/1.7", "-pi/3", "pi/4", "pi/6", "pi/4", "pi/20"]\n'
+        '[goal]\nq = ["-pi/0.9", "-pi/6", "pi/4", "pi/3", "-pi/4", "pi/20"]\n'
+        '[[obstacles]]\ntype = "sphere"\nradius = 0.1\n'
+        "path = [{ t = 1.0, center = [0.5, 0, 0.3] }, { t = 0.5, center = [0.6, 0, 0.3] }]\n"
+    )
+    assert main(["check", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "obstacles[0].path[1].t" in err and "increasing" in err

@@ -257,3 +257,33 @@ def test_choose_corner_avoids_points():
     assert choose_corner(box, pts, [1000, 1000, 1000] + [1] * 50).corner == "bottom_right"
     # nothing to avoid: the preferred corner
     assert choose_corner(box, np.zeros((0, 2)), []).corner == "top_left"
+
+
+def test_a_moving_obstacle_moves_in_the_video():
+    """Two frames of the same arm configuration at different times (the overlay off) differ
+    only because the crossing sphere is elsewhere: the video replays the obstacle's path. A
+    scene that stands still gives equal frames."""
+    from apf_mj.episode import Trajectory
+
+    settings = replace(SMALL, overlay=False, max_path_points=2)
+    frames = {}
+    for name in ("crossing_sphere", "paper_sphere"):
+        sc = load_scenario(name)
+        scene = build_scene(sc)
+        _gl_or_skip(scene)
+        q = np.array(sc.start_configurations()[0])
+        traj = Trajectory(njoints=6)
+        for t in (0.0, 2.5):  # the crossing sphere at y = -0.6 and at y = 0.2
+            traj.time.append(t)
+            traj.q.append(q)
+            traj.target.append(q)
+            traj.flange.append(np.zeros(3))
+            traj.tcp.append(np.zeros(3))
+            traj.clearance.append(1.0)
+            traj.contacts.append(0)
+        out = list(render_frames(scene, traj, replace(settings, fps=1, speed=2.5)))
+        frames[name] = (out[0], out[-1])
+    a, b = frames["crossing_sphere"]
+    assert np.abs(a.astype(int) - b.astype(int)).max() > 50
+    a, b = frames["paper_sphere"]
+    assert np.array_equal(a, b)
