@@ -423,6 +423,17 @@ def run_episode(
             missed_ticks=st["missed"] if realtime is not None else None,
         ), traj
 
+    seen: dict = {"t": None}  # the moving obstacles at the last time asked (a tick's end is
+    # the next tick's start: the monitor's and the planner's obstacle are one)
+
+    def obstacle_at(i: int, t: float):
+        if seen["t"] != t:
+            seen.clear()
+            seen["t"] = t
+        if i not in seen:
+            seen[i] = motion.obstacle(i, t)
+        return seen[i]
+
     def sense(target) -> None:
         """Read the contact sensors after a forward or a physics step."""
         n = scene.obstacle_contacts(data)
@@ -469,7 +480,7 @@ def run_episode(
         t = float(data.time)
         if moving:  # the clearance to the obstacles where they are now
             for i in moving:
-                monitor.set_obstacle(i, motion.obstacle(i, t))
+                monitor.set_obstacle(i, obstacle_at(i, t))
         clear = monitor.update(q)
         if not tracked:
             st["track"] = max(st["track"], float(np.abs(target - q).max()))
@@ -542,7 +553,7 @@ def run_episode(
                 goal_now = motion.goal(t_tick)
                 planner.set_goal(goal_now)
             for i in moving:
-                planner.set_obstacle(i, motion.obstacle(i, t_tick), motion.velocity(i, t_tick))
+                planner.set_obstacle(i, obstacle_at(i, t_tick), motion.velocity(i, t_tick))
         if goal_source is not None:
             g = goal_source(model, data)
             if g is not None:
