@@ -198,7 +198,7 @@ def with_settings(scenario: Scenario, overrides: dict[str, _Any]) -> Scenario:
     from dataclasses import fields, replace
 
     from .errors import ScenarioError
-    from .settings import episode_budget_fault
+    from .settings import episode_budget_fault, motion_budget_fault
 
     changes: dict[str, dict[str, _Any]] = {"planner": {}, "simulation": {}}
     for key, value in overrides.items():
@@ -221,7 +221,9 @@ def with_settings(scenario: Scenario, overrides: dict[str, _Any]) -> Scenario:
             key = f"{table}.{name}" if sep and name in values else table
             expected = rest if key != table else msg
             raise ScenarioError(scenario.path, key, expected.removeprefix("expected ")) from None
-    fault = episode_budget_fault(new["planner"], new["simulation"])
+    fault = episode_budget_fault(new["planner"], new["simulation"]) or motion_budget_fault(
+        scenario.motion_duration, new["planner"], new["simulation"]
+    )
     if fault is not None:
         raise ScenarioError(scenario.path, *fault)
     return replace(scenario, planner=new["planner"], simulation=new["simulation"])

@@ -47,7 +47,12 @@ from .paths import Path3
 from .pose import Pose
 from .robots import ROBOTS, UR5, Robot, Tool, get_robot
 from .rotations import euler_zyx_to_matrix, matrix_to_quat
-from .settings import PlannerSettings, SimulationSettings, episode_budget_fault
+from .settings import (
+    PlannerSettings,
+    SimulationSettings,
+    episode_budget_fault,
+    motion_budget_fault,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -599,13 +604,9 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
         r.fail(*fault)
     paths = [goal_path, *obstacle_paths]
     duration = max((p.duration for p in paths if p is not None), default=0.0)
-    if duration > planner.max_steps * simulation.control_period:
-        r.fail(
-            "planner.max_steps",
-            f"enough control ticks for the paths, which end at t = {duration:g} s "
-            f"(max_steps * control_period = {planner.max_steps * simulation.control_period:g} s)",
-            planner.max_steps,
-        )
+    fault = motion_budget_fault(duration, planner, simulation)
+    if fault is not None:
+        r.fail(*fault)
     return Scenario(
         name=data["name"],
         start=start,

@@ -28,6 +28,7 @@ __all__ = [
     "PlannerSettings",
     "SimulationSettings",
     "episode_budget_fault",
+    "motion_budget_fault",
 ]
 
 FIELD_VARIANTS = ("radial", "literal")
@@ -273,5 +274,20 @@ def episode_budget_fault(planner: PlannerSettings, simulation: SimulationSetting
             f"({what}) / simulation.timestep <= {MAX_PHYSICS_STEPS:g} physics steps "
             f"(it is {steps:g})",
             simulation.timestep,
+        )
+    return None
+
+
+def motion_budget_fault(duration: float, planner: PlannerSettings, simulation: SimulationSettings):
+    """Why an episode of these settings would stop before its paths end (``duration`` [s], the
+    last path's end: :attr:`apf_mj.scenario.Scenario.motion_duration`), as (key, expected,
+    got), or None: ``max_steps * control_period`` must reach it."""
+    budget = planner.max_steps * simulation.control_period
+    if duration > budget:
+        return (
+            "planner.max_steps",
+            f"enough control ticks for the paths, which end at t = {duration:g} s "
+            f"(max_steps * control_period = {budget:g} s)",
+            planner.max_steps,
         )
     return None

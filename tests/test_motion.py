@@ -617,3 +617,20 @@ def test_bad_paths_on_the_command_line_are_one_line_and_exit_2(tmp_path, capsys)
     assert main(["check", str(f)]) == 2
     err = capsys.readouterr().err
     assert "obstacles[0].path[1].t" in err and "increasing" in err
+
+
+def test_settings_that_end_an_episode_before_its_paths_are_refused(tmp_path):
+    import apf_mj
+    from apf_mj.sweep import load_sweep
+
+    sc = load_scenario("teleop_gantry")  # its goal path ends at 16 s
+    with pytest.raises(ScenarioError, match="planner.max_steps"):
+        apf_mj.with_settings(sc, {"planner.max_steps": 1000})  # 8 s at 125 Hz
+    assert apf_mj.with_settings(sc, {"planner.max_steps": 2500}).planner.max_steps == 2500
+    f = tmp_path / "s.toml"
+    f.write_text(
+        'name = "s"\nbase = "teleop_gantry"\nepisodes = 2\nseed = 1\n'
+        "[[variant]]\nmax_steps = 1000\n"
+    )
+    with pytest.raises(ScenarioError, match="planner.max_steps"):
+        load_sweep(f)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..scenario import Reader, Scenario, load_scenario, read_toml, resolve_path
-from ..settings import PlannerSettings, episode_budget_fault
+from ..settings import PlannerSettings, episode_budget_fault, motion_budget_fault
 from .results import fingerprint as _fingerprint
 
 __all__ = ["MAX_OFFSET", "MAX_VARIANTS", "ObstacleRanges", "Range", "Sweep", "load_sweep"]
@@ -357,7 +357,9 @@ def load_sweep(path: str | Path) -> Sweep:
             planner = replace(base.planner, **v)
         except (TypeError, ValueError) as exc:
             r.fail(f"variants ({i})", f"valid planner settings ({exc})")
-        fault = episode_budget_fault(planner, base.simulation)
+        fault = episode_budget_fault(planner, base.simulation) or motion_budget_fault(
+            base.motion_duration, planner, base.simulation
+        )
         if fault is not None:
             r.fail(f"variants ({i}) {fault[0]}", fault[1], fault[2])
     return Sweep(
