@@ -206,7 +206,7 @@ class ApfTask(suite_base.Task):
         ps = self.scenario.planner
         goal = self.goal(physics)
         if (
-            float(physics.data.time) >= self.motion.duration
+            float(physics.data.time) >= self.motion.duration - 1e-9
             and np.linalg.norm(np.asarray(goal.position) - pos) <= ps.position_tolerance
             and quat_angle(goal.quat, quat) <= ps.orientation_tolerance
         ):
@@ -287,6 +287,11 @@ def load(
         if not time_limit > 0:
             raise ApfMjError(f"time_limit: expected a number of seconds > 0, got {time_limit!r}")
         step_limit = max(1, math.ceil(time_limit / sim.control_period - 1e-9))
+        if (step_limit - 1) * sim.control_period < sc.motion_duration - 1e-9:
+            raise ApfMjError(
+                f"time_limit: expected at least the paths' end, {sc.motion_duration:g} s (the "
+                f"goal counts as reached once they have ended), got {time_limit!r}"
+            )
     task = ApfTask(
         sc, start_index, random=random, step_limit=step_limit, collision_penalty=collision_penalty
     )

@@ -90,6 +90,7 @@ class Trajectory:
     clearance: list = field(default_factory=list)  # sampled min clearance [m]
     contacts: list = field(default_factory=list)  # robot-obstacle contacts at the tick
     goal: list = field(default_factory=list)  # the goal position at the tick [m], (3,) each
+    goal_quat: list = field(default_factory=list)  # ... and its orientation (w, x, y, z)
     obstacles: list = field(default_factory=list)  # each obstacle's centre [m], (k, 3) each
     events: list = field(default_factory=list)  # (time, "local_minimum" | "escape" | ...)
     njoints: int | None = None  # the robot's joints (None: from the first row)
@@ -114,6 +115,7 @@ class Trajectory:
                 "clearance",
                 "contacts",
                 "goal",
+                "goal_quat",
                 "obstacles",
             )
         }
@@ -121,8 +123,8 @@ class Trajectory:
     def write_csv(self, path, episode: int = 0, *, append: bool = False) -> None:
         """Write (or append) the series as CSV with a header: one row per tick (columns q1..qn
         and target1..targetn for the robot's n joints, then the flange, the TCP, the clearance,
-        the contacts, the goal position ``goal_x, goal_y, goal_z`` and each obstacle's centre
-        ``obstacle0_x, obstacle0_y, obstacle0_z, ...``: enough to replay a moving scene)."""
+        the contacts, the goal pose ``goal_x, goal_y, goal_z, goal_qw, goal_qx, goal_qy,
+        goal_qz`` and each obstacle's centre ``obstacle0_x, obstacle0_y, obstacle0_z, ...``)."""
         import csv
 
         n = self.joint_count()
@@ -134,6 +136,7 @@ class Trajectory:
             + ["flange_x", "flange_y", "flange_z", "tcp_x", "tcp_y", "tcp_z", "clearance"]
             + ["contacts"]
             + (["goal_x", "goal_y", "goal_z"] if self.goal else [])
+            + (["goal_qw", "goal_qx", "goal_qy", "goal_qz"] if self.goal_quat else [])
             + [f"obstacle{j}_{c}" for j in range(k) for c in "xyz"]
         )
         mode = "a" if append else "w"
@@ -144,8 +147,9 @@ class Trajectory:
             tcps = self.tcp if len(self.tcp) == len(self.time) else self.flange
             m = len(self.time)
             goals = self.goal if len(self.goal) == m else [()] * m
+            quats = self.goal_quat if len(self.goal_quat) == m else [()] * m
             obs = self.obstacles if len(self.obstacles) == m else [np.empty((0, 3))] * m
-            for t, q, tg, fl, tp, c, n, g, o in zip(
+            for t, q, tg, fl, tp, c, n, g, gq, o in zip(
                 self.time,
                 self.q,
                 self.target,
@@ -154,6 +158,7 @@ class Trajectory:
                 self.clearance,
                 self.contacts,
                 goals,
+                quats,
                 obs,
             ):
                 w.writerow(
@@ -167,6 +172,7 @@ class Trajectory:
                         f"{c:.6f}",
                         int(n),
                         *(f"{x:.6f}" for x in g),
+                        *(f"{x:.6f}" for x in gq),
                         *(f"{x:.6f}" for x in np.ravel(o)),
                     ]
                 )
@@ -274,7 +280,8 @@ def tracking_figures(times, tcp, goal_position, warmup: float = TRACKING_WARMUP)
     Args:
         times: tick times [s], shape (m,).
         tcp: the measured TCP positions [m], shape (m, 3).
-        goal_position: the goal position as a function of time [s] -> (3,) [m].
+        goal_position: the goal's :class:`~apf_mj.paths.Path3` (vectorised), or its position
+            as a function of time [s] -> (3,) [m].
         warmup: ticks before this time [s] are left out (the arm catching up).
 
     Returns:
@@ -288,14 +295,20 @@ def tracking_figures(times, tcp, goal_position, warmup: float = TRACKING_WARMUP)
     if not keep.any():
         return {"p50": None, "p95": None, "lag": None}
     t, p = t[keep], p[keep]
-    err = np.linalg.norm(p - np.array([goal_position(x) for x in t]), axis=1)
+    from .paths import Path3
+
+    if isinstance(goal_position, Path3):
+        at = goal_position.positions_at
+    else:
+
+        def at(ts):
+            return np.array([goal_position(x) for x in ts])
+
+    err = np.linalg.norm(p - at(t), axis=1)
     p50, p95 = np.percentile(err, (50, 95))
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     lags = np.arange(0.0, MAX_LAG + 1e-12, dt) if dt > 0 else np.zeros(1)
-    means = [
-        float(np.linalg.norm(p - np.array([goal_position(x - lag) for x in t]), axis=1).mean())
-        for lag in lags
-    ]
+    means = [float(np.linalg.norm(p - at(t - lag), axis=1).mean()) for lag in lags]
     return {"p50": float(p50), "p95": float(p95), "lag": float(lags[int(np.argmin(means))])}
 
 
@@ -390,7 +403,7 @@ def run_episode(
         oe = quat_angle(final.quat, quat)
         figures = {"p50": None, "p95": None, "lag": None}
         if tracks and st["times"]:
-            figures = tracking_figures(st["times"], st["tcps"], motion.goal_position)
+            figures = tracking_figures(st["times"], st["tcps"], motion.goal_path)
         return EpisodeResult(
             scenario=scenario.name,
             start_index=start_index,
@@ -501,8 +514,10 @@ def run_episode(
             traj.contacts.append(scene.obstacle_contacts(data))
             if goal_source is not None:
                 traj.goal.append(np.asarray(goal_now.position, dtype=float))
+                traj.goal_quat.append(np.asarray(goal_now.quat, dtype=float))
             else:
                 traj.goal.append(motion.goal_position(t))
+                traj.goal_quat.append(motion.goal_quat(t))
             traj.obstacles.append(motion.centers(t))
         return on_tick is None or on_tick(model, data) is not False
 
@@ -567,7 +582,12 @@ def run_episode(
                 traj.events.append((float(data.time), "local_minimum"))
             if info.escape_started:
                 traj.events.append((float(data.time), "escape"))
-        if info.reached and goal_source is None and t_tick >= motion.duration:
+        if (
+            info.reached
+            and goal_source is None
+            and t_tick >= motion.duration - 1e-9  # (the physics clock sums its timesteps)
+            and (motion.duration == 0.0 or _at_goal(kin, info.q, goal_now, ps))
+        ):  # (a moving scene: the episode checks the planner's word against the goal now)
             outcome, reason = "reached", "goal within tolerance"
             steps -= 1  # the last step only confirmed the goal
             break
@@ -642,6 +662,17 @@ def run_episode(
             outcome = "collision"
             reason = "contact while settling"
     return result(outcome, reason, steps, planner, timings)
+
+
+def _at_goal(kin: Kinematics, q, goal, ps) -> bool:
+    """Whether the TCP at q is within both tolerances of ``goal`` (a planner that plans to a goal
+    it saw once, the ompl baseline, may say "reached" at a goal that has moved since)."""
+    kin.update(q)
+    pos_err = float(np.linalg.norm(np.asarray(goal.position) - kin.tcp_pos()))
+    slack = 1e-9  # MuJoCo's kinematics and the planner's agree to rounding, not to the bit
+    return pos_err <= ps.position_tolerance + slack and (
+        quat_angle(goal.quat, kin.tcp_quat()) <= ps.orientation_tolerance + slack
+    )
 
 
 def _self_pair(m: mujoco.MjModel, data: mujoco.MjData) -> str:

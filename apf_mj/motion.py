@@ -77,6 +77,12 @@ class Motion:
             return np.asarray(self.base_goal.position, dtype=float)
         return self.goal_path.position(t)
 
+    def goal_quat(self, t: float) -> np.ndarray:
+        """The goal orientation at time t, a unit quaternion (w, x, y, z)."""
+        if self.goal_path is None:
+            return np.asarray(self.base_goal.quat, dtype=float)
+        return self.goal_path.quat(t)
+
     def obstacle(self, i: int, t: float) -> Obstacle:
         """Obstacle i at time t."""
         path = self.paths[i]

@@ -84,6 +84,14 @@ class Path3:
         i, s = self._segment(t)
         return self.positions[i] + s * (self.positions[i + 1] - self.positions[i])
 
+    def positions_at(self, times) -> np.ndarray:
+        """The positions at many times [s] at once, shape (m, 3): :meth:`position`, vectorised
+        (linear between waypoints, held before the first and after the last)."""
+        ts = np.asarray(times, dtype=float)
+        if len(self.times) == 1:
+            return np.repeat(self.positions[:1], len(ts), axis=0)
+        return np.stack([np.interp(ts, self.times, self.positions[:, k]) for k in range(3)], 1)
+
     def quat(self, t: float) -> np.ndarray:
         """The orientation at time t, a unit quaternion (w, x, y, z)."""
         if len(self.times) == 1:
@@ -177,7 +185,7 @@ class Path3:
         or ``yaw, pitch, roll`` [s, m, rad]."""
         p = Path(csv_path)
         try:
-            with open(p, newline="") as fh:
+            with open(p, newline="", encoding="utf-8-sig") as fh:  # (a spreadsheet's BOM)
                 reader = csv.DictReader(fh)
                 header = reader.fieldnames or []
                 rows = []
@@ -194,6 +202,15 @@ class Path3:
             raise ScenarioError(p, key, "columns t, x, y, z (missing: " + ", ".join(missing) + ")")
         has_quat = all(c in header for c in ("qw", "qx", "qy", "qz"))
         has_euler = all(c in header for c in ("yaw", "pitch", "roll"))
+        for cols, whole in (
+            (("qw", "qx", "qy", "qz"), has_quat),
+            (("yaw", "pitch", "roll"), has_euler),
+        ):
+            if not whole and any(c in header for c in cols):
+                absent = ", ".join(c for c in cols if c not in header)
+                raise ScenarioError(
+                    p, key, f"all of the columns {', '.join(cols)} or none (missing: {absent})"
+                )
         if has_quat and has_euler:
             raise ScenarioError(p, key, "qw, qx, qy, qz or yaw, pitch, roll columns, not both")
         times, positions, quats = [], [], []
@@ -208,7 +225,7 @@ class Path3:
                 quats.append(_quat(np.array(q), f"{k} quat", p))
             elif has_euler:
                 e = [_float(row[c], f"{k} {c}", p) for c in ("yaw", "pitch", "roll")]
-                quats.append(matrix_to_quat(euler_zyx_to_matrix(*_vector(e, 3, k, p))))
+                quats.append(matrix_to_quat(euler_zyx_to_matrix(*_angles(e, f"{k} angles", p))))
             else:
                 quats.append(np.array([1.0, 0.0, 0.0, 0.0]))
         if not times:

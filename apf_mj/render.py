@@ -37,6 +37,7 @@ import numpy as np
 
 from .errors import ApfMjError, cannot_write, check_writable
 from .kinematics import Kinematics
+from .rotations import quat_to_matrix
 from .scene import CAMERAS, Scene
 
 __all__ = [
@@ -381,6 +382,7 @@ def render_frames(
         return
     motion = scene.motion  # a moving goal and moving obstacles are replayed from their paths
     goals = series["goal"] if len(series["goal"]) == len(times) else None
+    gquats = series["goal_quat"] if len(series["goal_quat"]) == len(times) else None
     goal_pos = np.asarray(scene.scenario.goal.position, dtype=float)
     goal_rot = scene.scenario.goal.matrix()[:3, :3]
     ticks = frame_ticks(times, settings)
@@ -401,10 +403,12 @@ def render_frames(
             scene.move(data, float(times[k]))
             if goals is not None:  # the goal where it was at this tick
                 goal_pos = goals[k]
-                if motion.goal_path is not None:
-                    goal_rot = motion.goal(float(times[k])).matrix()[:3, :3]
-            if scene.goal_mocap >= 0 and motion.goal_path is None:
+                if gquats is not None:
+                    goal_rot = quat_to_matrix(gquats[k])
+            if scene.goal_mocap >= 0 and motion.goal_path is None:  # a teleoperated goal
                 data.mocap_pos[scene.goal_mocap] = goal_pos
+                if gquats is not None:
+                    data.mocap_quat[scene.goal_mocap] = gquats[k]
             mujoco.mj_forward(model, data)
             for j in range(last_tick + 1, k + 1):
                 contacts_so_far += int(series["contacts"][j])

@@ -421,13 +421,14 @@ def _read_obstacle(r: Reader, d: Any, key: str) -> tuple[Obstacle, Path3 | None]
     cls = KINDS[kind]
     path = None
     if "path" in d:
+        if "center" in d:
+            r.fail(f"{key}.center", "either center or path, not both (the path places it)")
         d = dict(d)
         oriented = any(p.name == "quat" for p in cls.PARAMS)
         path = Path3.from_waypoints(
             d.pop("path"), f"{key}.path", r.path, orientation=oriented, position_key="center"
         )
-        if "center" not in d:  # the path's first waypoint places it
-            d["center"] = path.positions[0].tolist()
+        d["center"] = path.positions[0].tolist()  # where the path starts
     allowed = {"type", "name", *(p.name for p in cls.PARAMS)}
     r.check_keys(d, allowed, f"{key}.", f"a {kind} obstacle")
     kwargs: dict[str, Any] = {}

@@ -78,7 +78,10 @@ class Servo:
             raise ValueError(f"period: expected a finite number > 0 [s], got {period!r}")
         self.period = float(period)
         self._steps = 0
-        self._seen: dict[int, tuple[int, np.ndarray]] = {}  # index -> (step, centre)
+        # index -> (step, centre) of the last set_obstacle call, and of the last one before
+        # that call's step (the velocity estimate's reference)
+        self._last: dict[int, tuple[int, np.ndarray]] = {}
+        self._seen: dict[int, tuple[int, np.ndarray]] = {}
         self.reset(arm.home_q)
 
     @property
@@ -96,6 +99,7 @@ class Servo:
         local-minimum window and the escape."""
         self._planner.reset(np.asarray(q, dtype=float))
         self.last = None
+        self._last, self._seen = {}, {}  # no velocity estimate across a reset
 
     def set_goal(self, goal: Pose) -> None:
         """Track ``goal`` (the TCP's pose) from the next step on."""
@@ -104,14 +108,19 @@ class Servo:
 
     def set_obstacle(self, index: int, obstacle, velocity=None) -> None:
         """Obstacle ``index`` is now ``obstacle`` (the same kind: moved, turned or resized),
-        moving at ``velocity`` [m/s]; None: estimated from the last call's centre if that call
-        was one step earlier, else zero."""
+        moving at ``velocity`` [m/s]; None: estimated from the centre of the last call in the
+        previous step, (c_k - c_{k-1}) / period, else zero. The obstacle keeps this velocity
+        (and its reach) until the next call."""
         centre = np.asarray(getattr(obstacle, "center", (0.0, 0.0, 0.0)), dtype=float)
-        if velocity is None:
-            seen = self._seen.get(index)
-            if seen is not None and seen[0] == self._steps - 1:
-                velocity = (centre - seen[1]) / self.period
-        self._seen[index] = (self._steps, centre)
+        seen = self._seen.get(index)  # (step, centre) of the last call before this step
+        last = self._last.get(index)
+        if last is not None and last[0] < self._steps:
+            seen = last  # the last call was in an earlier step: it is the reference now
+        if velocity is None and seen is not None and seen[0] == self._steps - 1:
+            velocity = (centre - seen[1]) / self.period
+        if seen is not None:
+            self._seen[index] = seen
+        self._last[index] = (self._steps, centre)
         self._planner.set_obstacle(index, obstacle, velocity)
 
     def step(self, q_measured=None) -> np.ndarray:

@@ -281,13 +281,14 @@ def episode_budget_fault(planner: PlannerSettings, simulation: SimulationSetting
 def motion_budget_fault(duration: float, planner: PlannerSettings, simulation: SimulationSettings):
     """Why an episode of these settings would stop before its paths end (``duration`` [s], the
     last path's end: :attr:`apf_mj.scenario.Scenario.motion_duration`), as (key, expected,
-    got), or None: ``max_steps * control_period`` must reach it."""
-    budget = planner.max_steps * simulation.control_period
-    if duration > budget:
+    got), or None. The goal counts as reached at a tick that starts once every path has ended,
+    and the last tick starts at ``(max_steps - 1) * control_period``, which must reach it."""
+    last = (planner.max_steps - 1) * simulation.control_period
+    if duration > last + 1e-9:
         return (
             "planner.max_steps",
-            f"enough control ticks for the paths, which end at t = {duration:g} s "
-            f"(max_steps * control_period = {budget:g} s)",
+            f"enough control ticks for the paths, which end at t = {duration:g} s (the last "
+            f"tick starts at (max_steps - 1) * control_period = {last:g} s)",
             planner.max_steps,
         )
     return None

@@ -53,12 +53,17 @@ class MarkerGoal:
 
 def teleop_scenario(scenario):
     """``scenario`` for a teleoperated run: as many control ticks as an episode may have (an hour
-    of simulated time, :data:`~apf_mj.settings.MAX_SIM_TIME`), no settling; the goal marker
-    starts at the scenario's goal."""
+    of simulated time, :data:`~apf_mj.settings.MAX_SIM_TIME`), no settling; the goal is the
+    marker's, so a ``[goal_path]`` gives way to it: the marker starts at the path's first pose
+    (else at the scenario's goal). Moving obstacles keep their paths."""
     period = scenario.simulation.control_period
     steps = int(MAX_SIM_TIME / period) - 1
+    goal = scenario.goal if scenario.goal_path is None else scenario.goal_path.pose(0.0)
     return replace(
         scenario,
+        goal=goal,
+        goal_q=None if scenario.goal_path is not None else scenario.goal_q,
+        goal_path=None,
         planner=replace(scenario.planner, max_steps=steps),
         simulation=replace(scenario.simulation, settle_time=0.0),
     )

@@ -13,7 +13,7 @@ import pytest
 
 from apf_mj.clearance import min_clearance
 from apf_mj.episode import run_episode, tracking_figures
-from apf_mj.errors import ScenarioError
+from apf_mj.errors import ApfMjError, ScenarioError
 from apf_mj.kinematics import Kinematics
 from apf_mj.motion import Motion, obstacle_at
 from apf_mj.obstacles import Box, Sphere
@@ -81,7 +81,7 @@ def test_a_goal_path_from_csv_relative_to_the_scenario(tmp_path):
 @pytest.mark.parametrize(
     "extra, key",
     [
-        ({"goal_path": {"waypoints": [{"t": 0, "position": [0.4, 0, 0.3]}]}}, "goal"),
+        ({"goal_path": {"waypoints": [{"t": 0, "position": [0.4, 0, 0.3]}]}}, "key 'goal'"),
         ({"goal_path": {}}, "goal_path.waypoints"),
         ({"goal_path": {"waypoints": [{"t": 0, "position": [0.4, 0]}]}}, "position"),
     ],
@@ -223,8 +223,9 @@ def test_the_apf_arm_dodges_a_sphere_through_its_flange_and_returns(speed):
 
 def test_without_velocity_the_held_arm_does_not_dodge():
     """The same sphere, seen standing at each tick (velocity zero): its repulsion is faded at
-    the goal like a standing obstacle's and the arm is hit. The velocity is what makes the
-    difference (the lookahead and the unfaded repulsion)."""
+    the goal like a standing obstacle's and the held arm does not move at all, while with the
+    velocity it makes way. The velocity is what makes the difference (the lookahead and the
+    unfaded repulsion)."""
     sc = _held(_through_the_flange(0.5)[1])
     scene = build_scene(sc)
     planner = FastAPFPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
@@ -273,7 +274,7 @@ def test_every_moving_step_equals_the_reference(name):
     q0 = sc.start_configurations()[0]
     ref.reset(q0)
     fast.reset(q0)
-    mov = 0
+    mov = at_goal = 0
     for k in range(1200):
         t = k * sc.simulation.control_period
         for p in (ref, fast):
@@ -282,16 +283,29 @@ def test_every_moving_step_equals_the_reference(name):
                 p.set_obstacle(i, motion.obstacle(i, t), motion.velocity(i, t))
         a, b = ref.step(), fast.step()
         assert np.abs(a.q - b.q).max() < 1e-12, k
-        assert (a.reached, a.local_minimum, a.escape_started, a.trapped, a.n_critical) == (
+        assert (
+            a.reached,
+            a.local_minimum,
+            a.escape_started,
+            a.trapped,
+            a.n_critical,
+            a.n_moving,
+        ) == (
             b.reached,
             b.local_minimum,
             b.escape_started,
             b.trapped,
             b.n_critical,
+            b.n_moving,
         )
-        mov += int(a.n_critical > 0)
+        mov += int(a.n_moving > 0)
+        tol = sc.planner.position_tolerance
+        at_goal += int(a.n_moving > 0 and a.position_error <= tol)
         fast.q = ref.q.copy()
-    assert mov > 0  # the obstacles acted
+    if motion.moving:  # the moving obstacles' branches ran
+        assert mov > 100
+    if name == "moving_table":  # ... the one at the goal too: the held arm makes way
+        assert at_goal > 0
 
 
 # ---- the episode ----------------------------------------------------------------------------
@@ -356,10 +370,21 @@ def test_the_shipped_moving_scenes_are_collision_free(name):
     assert r.sim_time >= sc.motion_duration
 
 
-def test_a_realtime_run_counts_its_missed_ticks():
+def test_a_realtime_run_is_paced_and_counts_its_missed_ticks():
+    import time
+
     sc = load_scenario("paper_sphere", {"planner.max_steps": 60})
-    r, _ = run_episode(sc, realtime=20.0)  # 20 times real time: 0.4 ms a tick
+    t0 = time.perf_counter()
+    r, _ = run_episode(sc, realtime=2.0)  # twice real time: 4 ms a tick
+    wall = time.perf_counter() - t0
+    assert wall >= 0.9 * r.sim_time / 2.0  # paced: it took its simulated time (halved)
     assert isinstance(r.missed_ticks, int) and 0 <= r.missed_ticks <= r.steps
+
+    def slow(model, data):  # every tick takes longer than its 4 ms
+        time.sleep(0.006)
+
+    r, _ = run_episode(sc, realtime=2.0, on_tick=slow)
+    assert r.missed_ticks >= r.steps - 1
     assert run_episode(sc)[0].missed_ticks is None
     with pytest.raises(ValueError, match="realtime"):
         run_episode(sc, realtime=0.0)
@@ -543,7 +568,7 @@ def test_a_moving_sweep_checks_its_ranges(tmp_path):
 
     with pytest.raises(ScenarioError, match="speed_low"):
         load_sweep(sweep("speed_low = 0.0\nspeed_high = 0.5\n"))
-    with pytest.raises(ScenarioError, match="speed_low"):  # 1.8 m at 0.01 m/s: past the episode
+    with pytest.raises(ScenarioError, match="max_steps"):  # 1.8 m at 0.01 m/s: past the episode
         load_sweep(sweep("speed_low = 0.01\nspeed_high = 0.5\n"))
     with pytest.raises(ScenarioError, match="center_low"):  # a moving one's centre is its path's
         load_sweep(sweep("center_low = [0, 0, 0]\ncenter_high = [0, 0, 0]\n"))
@@ -634,3 +659,126 @@ def test_settings_that_end_an_episode_before_its_paths_are_refused(tmp_path):
     )
     with pytest.raises(ScenarioError, match="planner.max_steps"):
         load_sweep(f)
+
+
+def test_teleop_on_a_goal_path_scene_follows_the_marker_not_the_path():
+    """The marker takes the goal path's place (it starts at the path's first pose): a dragged
+    marker stays where it was dragged."""
+    from apf_mj.teleop import MarkerGoal, teleop_scenario
+
+    base = load_scenario("teleop_gantry")
+    sc = teleop_scenario(base)
+    assert sc.goal_path is None and sc.goal.position == base.goal_path.pose(0.0).position
+    scene = build_scene(sc, goal_marker=True)
+    source = MarkerGoal(scene)
+    target = np.array([0.3, 0.1, 0.6])
+    ticks = {"n": 0}
+
+    def drag(model, data):
+        ticks["n"] += 1
+        if data.time > 0.5:
+            data.mocap_pos[scene.goal_mocap] = target
+        return ticks["n"] < 900
+
+    r, traj = run_episode(sc, scene=scene, on_tick=drag, goal_source=source, record=True)
+    assert r.contacts == 0 and np.linalg.norm(traj.arrays()["tcp"][-1] - target) < 0.02
+    assert traj.arrays()["goal"][-1] == pytest.approx(target)
+
+
+def test_the_episode_checks_a_planners_reached_against_the_moving_goal():
+    """The ompl baseline plans once, to the goal where it was at the start: when it arrives
+    there the goal has moved on, and the episode does not count it as reached."""
+    pytest.importorskip("ompl")
+    sc = load_scenario("teleop_gantry", {"planner.algorithm": "ompl"})
+    r, _ = run_episode(sc, mode="kinematic")
+    assert r.outcome != "reached" and r.final_position_error > 0.1
+
+
+def test_a_path_ending_on_the_last_tick_boundary():
+    """The goal counts as reached at a tick that starts once the paths have ended: with
+    max_steps ticks the last starts at (max_steps - 1) * period, which must reach the end."""
+    path = [{"t": 0.0, "center": [2.0, 0.0, 0.3]}, {"t": 8.0, "center": [2.5, 0.0, 0.3]}]
+    doc = _doc(obstacles=[{"type": "sphere", "radius": 0.1, "path": path}])
+    doc["goal"] = {"q": START}
+    doc["planner"] = {"max_steps": 1000}  # the last tick starts at 7.992 s < 8 s
+    with pytest.raises(ScenarioError, match="max_steps"):
+        scenario_from_dict(doc)
+    doc["planner"] = {"max_steps": 1001}  # ... at 8.0 s
+    r, _ = run_episode(scenario_from_dict(doc), mode="kinematic")
+    assert r.outcome == "reached", r.reason
+
+
+def test_more_bad_moving_input_is_refused(tmp_path):
+    from apf_mj.sweep import load_sweep
+
+    path = [{"t": 0, "center": [0.5, 0, 0.3]}]
+    both = _doc(obstacles=[{"type": "sphere", "radius": 0.1, "center": [5, 5, 5], "path": path}])
+    with pytest.raises(ScenarioError, match=r"obstacles\[0\].center"):
+        scenario_from_dict(both)
+    for header, row, what in (
+        ("t,x,y,z,qw", "0,0.4,0,0.3,1", "qx, qy, qz"),  # a partial orientation
+        ("t,x,y,z,yaw,pitch,roll", "0,0.4,0,0.3,50,0,0", "4 pi"),  # angles, not metres
+    ):
+        (tmp_path / "p.csv").write_text(f"{header}\n{row}\n")
+        from apf_mj.paths import Path3
+
+        with pytest.raises(ScenarioError, match=what):
+            Path3.from_csv(tmp_path / "p.csv")
+    (tmp_path / "bom.csv").write_bytes(b"\xef\xbb\xbft,x,y,z\n0,0.4,0,0.3\n")  # Excel's CSV
+    assert Path3.from_csv(tmp_path / "bom.csv").position(0.0) == pytest.approx([0.4, 0, 0.3])
+
+    def sweep(text: str) -> str:
+        f = tmp_path / "s.toml"
+        f.write_text('name = "s"\nepisodes = 2\nseed = 1\n' + text)
+        return str(f)
+
+    hold = 'base = "crossing_hold"\n[[obstacles]]\nindex = 0\n'
+    with pytest.raises(ScenarioError, match="path_shift_high"):
+        load_sweep(sweep(hold + "path_shift_low = [0, 0, 0]\npath_shift_high = [150, 0, 0]\n"))
+    slow = "speed_low = 0.1\nspeed_high = 0.5\n[[variant]]\nmax_steps = 1000\n"
+    with pytest.raises(ScenarioError, match="max_steps"):  # the drawn paths, every variant
+        load_sweep(sweep(hold + slow))
+    goal = (
+        "[goal]\nposition_low = [0.4, 0, 0.3]\nposition_high = [0.5, 0.1, 0.4]\n"
+        "euler_zyx_low = [0, 0, 0]\neuler_zyx_high = [0, 0, 0]\n"
+    )
+    with pytest.raises(ScenarioError, match="goal_path"):
+        load_sweep(sweep('base = "crossing_track"\n' + goal))
+
+
+def test_a_sweeps_fingerprint_follows_its_goal_paths_csv(tmp_path):
+    from apf_mj.sweep import load_sweep
+
+    (tmp_path / "hand.csv").write_text("t,x,y,z\n0,0.4,0,0.3\n2,0.45,0.1,0.3\n")
+    (tmp_path / "base.toml").write_text(
+        'name = "b"\n[start]\nq = ["-pi/1.7", "-pi/3", "pi/4", "pi/6", "pi/4", "pi/20"]\n'
+        '[goal_path]\ncsv = "hand.csv"\n'
+    )
+    (tmp_path / "s.toml").write_text('name = "s"\nbase = "base.toml"\nepisodes = 2\nseed = 1\n')
+    before = load_sweep(tmp_path / "s.toml").fingerprint
+    (tmp_path / "hand.csv").write_text("t,x,y,z\n0,0.4,0,0.3\n2,0.45,0.2,0.3\n")
+    assert load_sweep(tmp_path / "s.toml").fingerprint != before
+
+
+def test_the_servo_estimate_survives_a_second_call_and_not_a_reset():
+    sc = load_scenario("paper_sphere")
+    ball = sc.obstacles[0]
+    servo = Servo(sc.robot, (ball,), sc.planner, goal=sc.goal, period=0.01)
+    servo.reset(sc.start_configurations()[0])
+    servo.set_obstacle(0, ball)
+    servo.step()
+    servo.set_obstacle(0, ball.moved((0.45, 0.41, 0.1)))
+    servo.set_obstacle(0, ball.moved((0.45, 0.42, 0.1)))  # again in the same step
+    assert servo._planner._fields[0]["vel"] == pytest.approx([0.0, 2.0, 0.0])
+    servo.step()
+    servo.reset(sc.start_configurations()[0])
+    servo.set_obstacle(0, ball.moved((0.45, 0.5, 0.1)))  # no reference across a reset
+    assert servo._planner._fields[0]["moving"] == 0
+
+
+def test_a_dm_control_time_limit_shorter_than_the_paths_is_refused():
+    pytest.importorskip("dm_control")
+    from apf_mj.dm_env import load
+
+    with pytest.raises(ApfMjError, match="time_limit"):
+        load("crossing_sphere", time_limit=2.0)

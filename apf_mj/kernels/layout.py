@@ -120,6 +120,7 @@ STATE = np.dtype(
         # outputs of the last step
         ("reached", "i8"),
         ("n_critical", "i8"),
+        ("n_moving", "i8"),  # critical points of moving obstacles
         ("local_minimum", "i8"),
         ("escaping", "i8"),
         ("escape_started", "i8"),

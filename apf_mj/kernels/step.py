@@ -240,6 +240,7 @@ def apf_step(q, q_out, joints, capsules, samples, link_index, fields, pairs, par
     hold = reached and n_mov == 0
     st.position_error, st.orientation_error, st.min_clearance = pos_err, ang_err, min_clear
     st.n_critical = n_crit
+    st.n_moving = n_mov
     st.reached = 1 if hold else 0
     st.local_minimum = st.escaping = st.escape_started = st.trapped = 0
     st.n_self = st.n_limit = 0

@@ -238,6 +238,7 @@ class APFPlanner:
         n_crit = len(links)
         reached = att.position_error <= s.position_tolerance and ang_err <= s.orientation_tolerance
         mov = self._moving[fidx] if len(fidx) else np.zeros(0, dtype=bool)
+        n_mov = int(mov.sum())
         if reached and not mov.any():  # q_{n+1} = q_n
             return StepInfo(
                 self.q.copy(),
@@ -344,6 +345,7 @@ class APFPlanner:
             escape_started=started,
             trapped=trapped,
             self_clearance=self_clear,
+            n_moving=n_mov,
         )
 
     def _self_repulsion(self) -> tuple[np.ndarray, np.ndarray, float]:

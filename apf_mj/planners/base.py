@@ -35,6 +35,7 @@ class StepInfo:
     escape_started: bool = False  # ... and this step started a new escape
     trapped: bool = False  # a local minimum that can no longer be escaped: the planner gives up
     self_clearance: float = float("inf")  # smallest self-collision clearance at q_n [m]
+    n_moving: int = 0  # critical points of moving obstacles (counted in n_critical too)
 
 
 @runtime_checkable

@@ -155,4 +155,5 @@ class FastAPFPlanner:
             escape_started=bool(st[_I["escape_started"]]),
             trapped=bool(st[_I["trapped"]]),
             self_clearance=st[_I["self_clearance"]],
+            n_moving=st[_I["n_moving"]],
         )

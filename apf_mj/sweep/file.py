@@ -102,12 +102,16 @@ class Sweep:
 
         doc = {k: v for k, v in self.document.items() if k not in ("episodes", "description")}
         doc.pop("base", None)
-        return {
+        out = {
             "apf_mj": __version__,
             "sweep": doc,
             "base_scenario": self.base_document,
             "variants": self.labels(),
         }
+        gp = self.base.goal_path
+        if gp is not None:  # a CSV goal path's content is not in the scenario file
+            out["goal_path"] = [gp.times.tolist(), gp.positions.tolist(), gp.quats.tolist()]
+        return out
 
     @property
     def fingerprint(self) -> str:
@@ -256,8 +260,14 @@ def load_sweep(path: str | Path) -> Sweep:
     goal_eul = _range(r, goal, "euler_zyx", "goal.", 3, angle=True)
     if (goal_pos is None) != (goal_eul is None):
         r.fail("goal.euler_zyx_low", "position and euler_zyx ranges together")
+    if goal_pos is not None and base.goal_path is not None:
+        r.fail(
+            "goal.position_low",
+            "no goal ranges: the base scenario's goal follows its [goal_path]",
+        )
 
     obstacles = []
+    path_ends: list[float] = []  # the latest end of each moving obstacle's drawn paths [s]
     obs_list = data.get("obstacles", [])
     if not isinstance(obs_list, list):
         r.fail("obstacles", "an array of tables ([[obstacles]])", obs_list)
@@ -314,7 +324,7 @@ def load_sweep(path: str | Path) -> Sweep:
                         unit = "m/s" if name == "speed" else "s"
                         r.fail(f"{key}.{name}_low", f"a range within (0, {hi:g}] {unit}", lo)
                 path_kw[name] = rr
-            _check_path_time(r, key, base, base.obstacle_paths[idx], path_kw)
+            path_ends.append(_latest_end(r, key, base.obstacle_paths[idx], path_kw))
         obstacles.append(
             ObstacleRanges(
                 index=idx,
@@ -357,8 +367,10 @@ def load_sweep(path: str | Path) -> Sweep:
             planner = replace(base.planner, **v)
         except (TypeError, ValueError) as exc:
             r.fail(f"variants ({i})", f"valid planner settings ({exc})")
+        # the drawn paths (the slowest, latest ones) must end within every variant's episode
+        longest = max([base.motion_duration, *path_ends])
         fault = episode_budget_fault(planner, base.simulation) or motion_budget_fault(
-            base.motion_duration, planner, base.simulation
+            longest, planner, base.simulation
         )
         if fault is not None:
             r.fail(f"variants ({i}) {fault[0]}", fault[1], fault[2])
@@ -384,22 +396,27 @@ def load_sweep(path: str | Path) -> Sweep:
     )
 
 
-def _check_path_time(r: Reader, key: str, base: Scenario, path, kw: dict) -> None:
-    """The slowest and latest drawn path must end within the base's episode (max_steps control
-    ticks), or its episodes would stop before the obstacle has passed."""
-    shifted = path.positions  # a shift does not change the length
-    length = float(np.linalg.norm(np.diff(shifted, axis=0), axis=1).sum())
+def _latest_end(r: Reader, key: str, path, kw: dict) -> float:
+    """When the slowest and latest drawn path of a moving obstacle ends [s]; its shifted
+    waypoints are checked against MAX_COORDINATE at both ends of the shift range."""
+    from ..obstacles.base import MAX_COORDINATE
+
+    shift = kw.get("path_shift")
+    if shift is not None:
+        for end in ("low", "high"):
+            moved = path.positions + np.asarray(getattr(shift, end))
+            if not np.all(np.abs(moved) <= MAX_COORDINATE):
+                r.fail(
+                    f"{key}.path_shift_{end}",
+                    f"a shift that keeps every waypoint within +-{MAX_COORDINATE:g} m",
+                    list(getattr(shift, end)),
+                )
+    length = float(np.linalg.norm(np.diff(path.positions, axis=0), axis=1).sum())
     span = float(path.times[-1] - path.times[0])
     if kw.get("speed") is not None:
         span = length / kw["speed"].low[0]
     start = float(path.times[0]) if kw.get("delay") is None else kw["delay"].high[0]
-    budget = base.planner.max_steps * base.simulation.control_period
-    if start + span > budget:
-        r.fail(
-            f"{key}.speed_low",
-            f"paths that end within the base's episode ({budget:g} s: planner.max_steps "
-            f"control periods); the slowest, latest one ends at {start + span:g} s",
-        )
+    return start + span
 
 
 def _drawn(param, value):
