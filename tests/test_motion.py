@@ -409,7 +409,9 @@ def test_the_servo_gives_the_episode_loops_targets_in_a_moving_scene():
             assert np.abs(servo.step() - want).max() < 1e-12
 
 
-def test_the_servo_estimates_a_velocity_from_consecutive_calls():
+def test_the_servo_estimates_a_velocity_from_consecutive_steps_calls():
+    """(c_k - c_{k-1}) / period from the last call of the previous step (a second call in the
+    same step keeps that reference); none after a skipped step or across a reset."""
     sc = load_scenario("paper_sphere")
     ball = sc.obstacles[0]
     servo = Servo(sc.robot, (ball,), sc.planner, goal=sc.goal, period=0.01)
@@ -419,9 +421,15 @@ def test_the_servo_estimates_a_velocity_from_consecutive_calls():
     servo.set_obstacle(0, replace(ball, center=(0.45, 0.41, 0.1)))
     f = servo._planner._fields[0]
     assert f["moving"] == 1 and f["vel"] == pytest.approx([0.0, 1.0, 0.0])
+    servo.set_obstacle(0, ball.moved((0.45, 0.42, 0.1)))  # again in the same step
+    assert servo._planner._fields[0]["vel"] == pytest.approx([0.0, 2.0, 0.0])
     servo.step()
     servo.step()  # a call skipped a step: no estimate
     servo.set_obstacle(0, replace(ball, center=(0.45, 0.5, 0.1)))
+    assert servo._planner._fields[0]["moving"] == 0
+    servo.step()
+    servo.reset(sc.start_configurations()[0])
+    servo.set_obstacle(0, ball.moved((0.45, 0.6, 0.1)))  # no reference across a reset
     assert servo._planner._fields[0]["moving"] == 0
 
 
@@ -758,22 +766,6 @@ def test_a_sweeps_fingerprint_follows_its_goal_paths_csv(tmp_path):
     before = load_sweep(tmp_path / "s.toml").fingerprint
     (tmp_path / "hand.csv").write_text("t,x,y,z\n0,0.4,0,0.3\n2,0.45,0.2,0.3\n")
     assert load_sweep(tmp_path / "s.toml").fingerprint != before
-
-
-def test_the_servo_estimate_survives_a_second_call_and_not_a_reset():
-    sc = load_scenario("paper_sphere")
-    ball = sc.obstacles[0]
-    servo = Servo(sc.robot, (ball,), sc.planner, goal=sc.goal, period=0.01)
-    servo.reset(sc.start_configurations()[0])
-    servo.set_obstacle(0, ball)
-    servo.step()
-    servo.set_obstacle(0, ball.moved((0.45, 0.41, 0.1)))
-    servo.set_obstacle(0, ball.moved((0.45, 0.42, 0.1)))  # again in the same step
-    assert servo._planner._fields[0]["vel"] == pytest.approx([0.0, 2.0, 0.0])
-    servo.step()
-    servo.reset(sc.start_configurations()[0])
-    servo.set_obstacle(0, ball.moved((0.45, 0.5, 0.1)))  # no reference across a reset
-    assert servo._planner._fields[0]["moving"] == 0
 
 
 def test_a_dm_control_time_limit_shorter_than_the_paths_is_refused():
