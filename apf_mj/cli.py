@@ -33,7 +33,10 @@ def _cmd_scene(args) -> int:
 
 
 def _cmd_check(args) -> int:
+    """Load each file as ``run`` and ``sweep`` would, and compile its scene (MuJoCo's compiler
+    refuses what no bound caught: check accepts only what run can build)."""
     from .scenario import load_scenario, read_toml, resolve_path
+    from .scene import build_scene
     from .sweep import load_sweep
 
     for path in args.scenarios:
@@ -42,14 +45,18 @@ def _cmd_check(args) -> int:
             from .sweep.sets import load_sweep_set
 
             st = load_sweep_set(path)
+            for part in st.parts:
+                build_scene(load_sweep(part).base)
             print(f"{path}: ok (sweep set {st.name}, {len(st.parts)} sweeps)")
         elif "base" in doc:  # a sweep file names its base scenario
             sw = load_sweep(path)
+            build_scene(sw.base)
             print(
                 f"{path}: ok (sweep {sw.name}, {sw.episodes} problems, {len(sw.variants)} variants)"
             )
         else:
             s = load_scenario(path)
+            build_scene(s)
             print(f"{path}: ok ({s.name}, {len(s.obstacles)} obstacles)")
     return 0
 
@@ -89,6 +96,17 @@ def _parse_overrides(items) -> dict:
             out[key.strip()] = tomllib.loads(f"v = {raw}")["v"]
         except tomllib.TOMLDecodeError:
             out[key.strip()] = raw
+        except (ValueError, RecursionError) as exc:  # over 4300 digits; [[[[... too deep
+            if isinstance(exc, RecursionError):
+                why = "nested too deeply"
+            elif "digits" in str(exc):  # sys.get_int_max_str_digits(): 4300 by default
+                digits = getattr(sys, "get_int_max_str_digits", lambda: 4300)()
+                why = f"integers of at most {digits} digits"
+            else:
+                why = " ".join(str(exc).split())[:120]
+            raise ApfMjError(
+                f"--set {key.strip()[:100]}: expected a TOML value that can be read ({why})"
+            ) from None
     return out
 
 
@@ -795,8 +813,54 @@ def _error(msg: str) -> int:
     return 2
 
 
+#: MUJOCO_GL's values that MuJoCo's import accepts (mujoco/rendering/classic/gl_context.py,
+#: lower-cased and stripped): anywhere, and per platform.
+_GL_ANY = ("", "disable", "disabled", "off", "false", "0", "enable", "enabled", "on", "true", "1")
+_GL_PLATFORM = {"linux": ("glfw", "egl", "osmesa", "glx"), "win32": ("glfw", "wgl")}
+_GL_PLATFORM_OTHER = ("glfw", "cgl")  # macOS
+
+
+def _invalid_mujoco_gl() -> str | None:
+    """``MUJOCO_GL``'s value when MuJoCo's import would refuse it (a RuntimeError), else None.
+
+    Then, unless MuJoCo is imported already, ``MUJOCO_GL`` is set to ``disable`` for this
+    process: the commands that do not render (``--version``, ``list``, ``check``, ``run``
+    without ``--video``, ...) work, and :func:`_renders` says which commands must refuse."""
+    import os
+
+    value = os.environ.get("MUJOCO_GL")
+    if value is None:
+        return None
+    platform = "linux" if sys.platform.startswith("linux") else sys.platform
+    valid = _GL_ANY + _GL_PLATFORM.get(platform, _GL_PLATFORM_OTHER)
+    if value.lower().strip() in valid:
+        return None
+    if "mujoco" not in sys.modules:
+        os.environ["MUJOCO_GL"] = "disable"
+    return value
+
+
+def _renders(args) -> bool:
+    """Whether the command ``args`` names draws frames (a video, a window)."""
+    command = getattr(args, "command", None)
+    if command in ("render", "demo", "view"):
+        return True
+    if command == "run":
+        return bool(getattr(args, "video", None))
+    if command == "sweep":
+        return bool(getattr(args, "video_failures", 0))
+    return False
+
+
 def main(argv: list[str] | None = None) -> int:
+    bad_gl = _invalid_mujoco_gl()  # before anything imports MuJoCo (build_parser does)
     args = build_parser().parse_args(argv)
+    if bad_gl is not None and _renders(args):
+        shown = bad_gl if len(bad_gl) <= 40 else bad_gl[:37] + "..."
+        return _error(
+            f"MUJOCO_GL={shown!r}: expected egl or osmesa (offscreen), glfw (a window), or "
+            "unset, to render"
+        )
     try:
         code = args.func(args)
         sys.stdout.flush()  # a closed pipe shows here, not at exit

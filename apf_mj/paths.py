@@ -15,6 +15,7 @@ or ``yaw, pitch, roll``. Bad input raises :class:`~apf_mj.errors.ScenarioError` 
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,10 +26,15 @@ import numpy as np
 from .errors import ScenarioError
 from .rotations import euler_zyx_to_matrix, matrix_to_quat
 
-__all__ = ["MAX_WAYPOINTS", "Path3", "slerp"]
+__all__ = ["MAX_CSV_FIELDS", "MAX_CSV_LINE", "MAX_WAYPOINTS", "Path3", "slerp"]
 
 #: Most waypoints of one path (a CSV of a 10-minute trajectory at 100 Hz has 60,000 rows).
 MAX_WAYPOINTS = 100_000
+#: Most fields (commas + 1) and characters of one CSV line: the columns read are 8 at most, a
+#: spreadsheet's export may add some; a line is parsed only once it is within both, so a line of
+#: 20 million fields cannot become 20 million strings (it took 1.7 GB).
+MAX_CSV_FIELDS = 64
+MAX_CSV_LINE = 4096
 _LIMIT = 100.0  # [m] positions within +-100 m, as scenario positions
 _MAX_TIME = 3600.0  # [s] as an episode's simulated time
 
@@ -180,23 +186,65 @@ class Path3:
         return cls._build(times, positions, quats, key, path, oriented=given > 0)
 
     @classmethod
-    def from_csv(cls, csv_path: str | Path, key: str = "goal_path.csv") -> Path3:
+    def from_csv(
+        cls, csv_path: str | Path, key: str = "goal_path.csv", owner: str | Path | None = None
+    ) -> Path3:
         """A path from a CSV file with a header: ``t, x, y, z`` and optionally ``qw, qx, qy, qz``
-        or ``yaw, pitch, roll`` [s, m, rad]."""
+        or ``yaw, pitch, roll`` [s, m, rad].
+
+        Bounded: a regular file of at most :data:`~apf_mj.inputs.MAX_INPUT_BYTES` (64 MiB),
+        at most :data:`MAX_WAYPOINTS` rows, :data:`MAX_CSV_FIELDS` fields and
+        :data:`MAX_CSV_LINE` characters a line; every number finite (``nan``, ``inf`` are
+        refused) and within the bounds of a waypoint table's. ``owner``: the scenario file
+        whose ``key`` names this one (named in the error about a path with a NUL byte)."""
+        from .inputs import read_input_bytes
+
         p = Path(csv_path)
+        raw = read_input_bytes(p, key=key, owner=owner, what="CSV file")
         try:
-            with open(p, newline="", encoding="utf-8-sig") as fh:  # (a spreadsheet's BOM)
-                reader = csv.DictReader(fh)
-                header = reader.fieldnames or []
-                rows = []
-                for row in reader:
-                    rows.append(row)
-                    if len(rows) > MAX_WAYPOINTS:
-                        raise ScenarioError(p, key, f"at most {MAX_WAYPOINTS} rows")
-        except OSError as exc:
-            raise ScenarioError(p, key, f"a readable CSV file ({exc.strerror or exc})") from None
-        except (UnicodeDecodeError, csv.Error) as exc:
-            raise ScenarioError(p, key, f"a CSV file ({exc})") from None
+            text = raw.decode("utf-8-sig")  # (a spreadsheet's BOM)
+        except UnicodeDecodeError as exc:
+            raise ScenarioError(
+                p, key, f"a UTF-8 CSV file ({exc.reason} at byte {exc.start})"
+            ) from None
+        del raw
+        header: list[str] = []
+        rows: list[tuple[int, list[str]]] = []  # (line number, fields)
+        blank = 0
+        for n, line in enumerate(io.StringIO(text, newline=None), start=1):
+            if len(line) > MAX_CSV_LINE:
+                raise ScenarioError(
+                    p, key, f"lines of at most {MAX_CSV_LINE} characters (line {n} is longer)"
+                )
+            if line.count(",") >= MAX_CSV_FIELDS:
+                raise ScenarioError(
+                    p, key, f"at most {MAX_CSV_FIELDS} fields a line (line {n} has more)"
+                )
+            if not line.strip():
+                blank += 1
+                if blank > MAX_WAYPOINTS:
+                    raise ScenarioError(p, key, f"at most {MAX_WAYPOINTS} blank lines")
+                continue
+            try:
+                fields = next(csv.reader([line]))
+            except csv.Error as exc:
+                raise ScenarioError(p, key, f"a CSV file (line {n}: {exc})") from None
+            if not header:
+                header = [f.strip() for f in fields]
+                continue
+            if len(rows) >= MAX_WAYPOINTS:
+                raise ScenarioError(p, key, f"at most {MAX_WAYPOINTS} rows")
+            rows.append((n, fields))
+        del text
+        column = {name: i for i, name in enumerate(header)}
+        if len(column) < len(header):  # "z,z": which one would be the z?
+            twice = next(c for i, c in enumerate(header) if c in header[:i])
+            raise ScenarioError(p, key, f"each column once (the header names {twice!r} twice)")
+
+        def cell(fields: list[str], name: str) -> str | None:
+            i = column[name]
+            return fields[i] if i < len(fields) else None
+
         missing = [c for c in ("t", "x", "y", "z") if c not in header]
         if missing:
             raise ScenarioError(p, key, "columns t, x, y, z (missing: " + ", ".join(missing) + ")")
@@ -214,17 +262,17 @@ class Path3:
         if has_quat and has_euler:
             raise ScenarioError(p, key, "qw, qx, qy, qz or yaw, pitch, roll columns, not both")
         times, positions, quats = [], [], []
-        for n, row in enumerate(rows, start=2):  # line 1 is the header
+        for n, row in rows:
             k = f"{key} line {n}"
-            times.append(_number(_float(row["t"], f"{k} t", p), f"{k} t", p))
+            times.append(_number(_float(cell(row, "t"), f"{k} t", p), f"{k} t", p))
             positions.append(
-                _vector([_float(row[c], f"{k} {c}", p) for c in "xyz"], 3, f"{k} position", p)
+                _vector([_float(cell(row, c), f"{k} {c}", p) for c in "xyz"], 3, f"{k} position", p)
             )
-            if has_quat:
-                q = [_float(row[c], f"{k} {c}", p) for c in ("qw", "qx", "qy", "qz")]
-                quats.append(_quat(np.array(q), f"{k} quat", p))
+            if has_quat:  # components bounded as a waypoint table's quat (within +-100)
+                q = [_float(cell(row, c), f"{k} {c}", p) for c in ("qw", "qx", "qy", "qz")]
+                quats.append(_quat(_vector(q, 4, f"{k} quat", p), f"{k} quat", p))
             elif has_euler:
-                e = [_float(row[c], f"{k} {c}", p) for c in ("yaw", "pitch", "roll")]
+                e = [_float(cell(row, c), f"{k} {c}", p) for c in ("yaw", "pitch", "roll")]
                 quats.append(matrix_to_quat(euler_zyx_to_matrix(*_angles(e, f"{k} angles", p))))
             else:
                 quats.append(np.array([1.0, 0.0, 0.0, 0.0]))
@@ -248,10 +296,14 @@ class Path3:
 
 
 def _float(text: str | None, key: str, path) -> float:
+    """A CSV cell as a finite number (``nan``, ``inf`` and ``1e999`` are refused)."""
     try:
-        return float(text or "")
+        value = float(text or "")
     except ValueError:
         raise ScenarioError(path, key, "a number", text) from None
+    if not math.isfinite(value):
+        raise ScenarioError(path, key, "a finite number", text)
+    return value
 
 
 def _number(v: Any, key: str, path) -> float:
@@ -298,7 +350,12 @@ def _angles(v: Any, key: str, path) -> np.ndarray:
 
 
 def _quat(q: np.ndarray, key: str, path) -> np.ndarray:
-    norm = float(np.linalg.norm(q))
-    if norm < 1e-9:
+    """``q`` normalised (scaled by its largest component first, so that no norm overflows)."""
+    q = np.asarray(q, dtype=float)
+    if not np.all(np.isfinite(q)):
+        raise ScenarioError(path, key, "a quaternion (w, x, y, z) of finite numbers", q.tolist())
+    big = float(np.abs(q).max())
+    if not big > 0.0 or float(np.linalg.norm(q / big)) * big < 1e-9:
         raise ScenarioError(path, key, "a non-zero quaternion (w, x, y, z)", q.tolist())
-    return q / norm
+    q = q / big
+    return q / float(np.linalg.norm(q))

@@ -12,7 +12,7 @@ whatever loads also runs (``apf-mj check`` rejects what ``apf-mj run`` could not
 * ``name``: a plain file name (it names output files): letters, digits, ``_ . -``, at most
   100 characters, starting with a letter or digit, no ``..``;
 * ``robot``: a name in :data:`apf_mj.robots.ROBOTS` ("ur3", "ur5", "ur10", ...; default "ur5");
-* ``[tool]``: ``length`` and ``radius`` in (0, 2] m, a capsule on the flange's z axis whose tip
+* ``[tool]``: ``length`` and ``radius`` in [1e-4, 2] m, a capsule on the flange's z axis whose tip
   is the tool centre point: every pose (start, goal, ``goal.q``'s) is then the TCP's;
 * joint angles (``start.q``, ``start.q_list``, ``goal.q``): one per joint of that robot, each
   within its range (:attr:`apf_mj.robots.Robot.joint_ranges`); at most :data:`MAX_STARTS` starts;
@@ -46,6 +46,7 @@ from .obstacles.base import MAX_COORDINATE
 from .paths import Path3
 from .pose import Pose
 from .robots import ROBOTS, UR5, Robot, Tool, get_robot
+from .robots.base import TOOL_SIZE
 from .rotations import euler_zyx_to_matrix, matrix_to_quat
 from .settings import (
     PlannerSettings,
@@ -62,6 +63,8 @@ else:  # pragma: no cover
 __all__ = [
     "MAX_EXPRESSION_DEPTH",
     "MAX_EXPRESSION_LENGTH",
+    "MAX_FILE_SIZE",
+    "MAX_NESTING",
     "MAX_OBSTACLES",
     "MAX_STARTS",
     "NAME_PATTERN",
@@ -72,6 +75,7 @@ __all__ = [
     "Start",
     "apply_overrides",
     "load_scenario",
+    "nesting_depth",
     "parse_angle",
     "read_toml",
     "resolve_path",
@@ -521,12 +525,13 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
     tool_d = r.table(data, "tool", "", required=False)
     if tool_d is not None:
         r.check_keys(tool_d, {"length", "radius"}, "tool.", "[tool]")
+        lo, hi = TOOL_SIZE  # [0.1 mm, 2 m]: MuJoCo compiles the tool's capsule
         for key in ("length", "radius"):
             if key not in tool_d:
-                r.fail(f"tool.{key}", "a number in (0, 2] [m] (it is missing)")
+                r.fail(f"tool.{key}", f"a number in [{lo:g}, {hi:g}] [m] (it is missing)")
             v = tool_d[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 2.0:
-                r.fail(f"tool.{key}", "a number in (0, 2] [m]", v)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+                r.fail(f"tool.{key}", f"a number in [{lo:g}, {hi:g}] [m]", v)
         tool = Tool(float(tool_d["length"]), float(tool_d["radius"]))
     arm = r.robot = ROBOTS[robot].with_tool(tool)
 
@@ -637,19 +642,38 @@ def _read_goal_path(r: Reader, data: dict, path) -> Path3 | None:
     if "waypoints" in d:
         gp = Path3.from_waypoints(d["waypoints"], "goal_path.waypoints", r.path)
     else:
-        if not isinstance(d["csv"], str) or not d["csv"]:
+        if not isinstance(d["csv"], str) or not d["csv"] or "\0" in d["csv"]:
             r.fail(
-                "goal_path.csv", "the path of a CSV file (relative to the scenario file)", d["csv"]
+                "goal_path.csv",
+                "the path of a CSV file (relative to the scenario file; no NUL byte)",
+                d["csv"],
             )
         folder = Path(path).parent if path is not None else Path.cwd()
-        gp = Path3.from_csv(folder / d["csv"], "goal_path.csv")
+        gp = Path3.from_csv(folder / d["csv"], "goal_path.csv", owner=r.path)
     return gp
 
 
 def apply_overrides(data: dict, overrides: dict[str, Any] | None, path=None) -> dict:
-    """A copy of ``data`` with dotted keys set (``{"planner.escape": False}``)."""
+    """A copy of ``data`` with dotted keys set (``{"planner.escape": False}``).
+
+    A table given as a value (``{"planner": {"k_rep": 0.01}}``, ``--set planner={k_rep=0.01}``)
+    is merged into the table already there, key by key and table by table, as more lines of
+    that table in the file would be: the keys it does not name keep their values. Any other
+    value replaces what was there. The document and each override (its key's parts and its
+    value's nesting together) nest at most :data:`MAX_NESTING` deep.
+    """
     import copy
 
+    _nesting_fault(data, path, "(syntax)")
+    for key, value in (overrides or {}).items():
+        parts = key.split(".")
+        if len(parts) > MAX_NESTING or len(parts) + nesting_depth(value) > MAX_NESTING:
+            raise ScenarioError(
+                path,
+                key if len(key) <= 100 else key[:97] + "...",
+                f"a key and value nested at most {MAX_NESTING} deep (tables, arrays and the "
+                "key's dotted parts together)",
+            )
     data = copy.deepcopy(data)
     for key, value in (overrides or {}).items():
         parts = key.split(".")
@@ -659,44 +683,106 @@ def apply_overrides(data: dict, overrides: dict[str, Any] | None, path=None) -> 
             if not isinstance(nxt, dict):
                 raise ScenarioError(path, ".".join(parts[: i + 1]), "a table to set keys in", nxt)
             node = nxt
-        node[parts[-1]] = value
+        _merge(node, parts[-1], value)
     return data
+
+
+def _merge(node: dict, key: str, value: Any) -> None:
+    """``node[key] = value``, but a table merged into a table already there (recursively)."""
+    import copy
+
+    old = node.get(key)
+    if isinstance(value, dict) and isinstance(old, dict):
+        for k, v in value.items():
+            _merge(old, k, v)
+    else:
+        node[key] = copy.deepcopy(value)
 
 
 def resolve_path(path: str | Path, folder: Path = SCENARIO_DIR) -> Path:
     """``path`` itself, or a bare name (``paper_gantry``) looked up in ``folder``."""
+    if "\0" in str(path):  # the OS cannot take it (Path.exists would raise ValueError)
+        from .inputs import shown_path
+
+        raise ScenarioError(shown_path(path), "(file)", "a file path without a NUL byte")
     p = Path(path)
     if not p.exists() and p.suffix == "" and (folder / f"{p.name}.toml").exists():
         p = folder / f"{p.name}.toml"
+    if p.exists() and not p.is_file():  # a folder, a FIFO, /dev/zero: refused before a read
+        from .inputs import read_input_bytes
+
+        read_input_bytes(p)  # raises "a regular file, not a FIFO (named pipe)", ...
     if not p.is_file():
         known = sorted(x.stem for x in folder.glob("*.toml")) if folder.is_dir() else []
         raise ScenarioError(p, "(file)", f"an existing file; shipped scenarios and sweeps: {known}")
     return p
 
 
-#: Largest scenario or sweep file [bytes].
+#: Largest scenario or sweep file [bytes] (1 MiB: the largest shipped one is a few kB; a
+#: 1000-start q_list is about 60 kB).
 MAX_FILE_SIZE = 1 << 20
+#: Deepest nesting of tables and arrays in a scenario or sweep file, or in a ``--set`` value
+#: (and its dotted key). The deepest a file needs is 5 (``obstacles[i].path[k].center[j]``);
+#: 32 leaves room, and keeps ``copy.deepcopy`` and every recursive walk of the document far from
+#: Python's recursion limit (one dotted key 20,000 levels deep ended in a RecursionError).
+MAX_NESTING = 32
+
+
+def nesting_depth(value: Any, limit: int = MAX_NESTING) -> int:
+    """How deeply tables (dicts) and arrays (lists) nest in ``value`` (a scalar: 0), counted
+    without recursion; the count stops once it passes ``limit``."""
+    deepest = 0
+    stack: list[tuple[Any, int]] = [(value, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, dict):
+            children: Any = node.values()
+        elif isinstance(node, (list, tuple)):
+            children = node
+        else:
+            continue
+        depth += 1
+        deepest = max(deepest, depth)
+        if deepest > limit:
+            return deepest
+        stack.extend((c, depth) for c in children)
+    return deepest
+
+
+def _nesting_fault(value: Any, where: str | Path | None, key: str) -> None:
+    if nesting_depth(value) > MAX_NESTING:
+        raise ScenarioError(
+            where, key, f"tables and arrays nested at most {MAX_NESTING} deep (they nest deeper)"
+        )
 
 
 def read_toml(path: str | Path) -> dict:
-    """Parse a TOML file (at most :data:`MAX_FILE_SIZE` bytes); read, syntax and encoding errors
-    become ScenarioError."""
+    """Parse a TOML file (a regular file of at most :data:`MAX_FILE_SIZE` bytes, read with
+    :func:`apf_mj.inputs.read_input_bytes`, nested at most :data:`MAX_NESTING` deep); read,
+    syntax and encoding errors become ScenarioError."""
+    from .inputs import read_input_bytes
+
     p = Path(path)
+    raw = read_input_bytes(p, limit=MAX_FILE_SIZE)
     try:
-        with open(p, "rb") as fh:
-            raw = fh.read(MAX_FILE_SIZE + 1)
-    except OSError as exc:
-        raise ScenarioError(p, "(file)", f"a readable file ({exc.strerror or exc})") from None
-    if len(raw) > MAX_FILE_SIZE:
-        raise ScenarioError(p, "(file)", f"a file of at most {MAX_FILE_SIZE} bytes")
-    try:
-        return tomllib.loads(raw.decode("utf-8"))
+        data = tomllib.loads(raw.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(p, "(syntax)", f"valid TOML ({exc})") from None
     except UnicodeDecodeError:
         raise ScenarioError(p, "(file)", "a UTF-8 text file") from None
     except RecursionError:  # [[[[[[...: nested too deeply for the parser
         raise ScenarioError(p, "(syntax)", "valid TOML (nested too deeply)") from None
+    except ValueError as exc:  # an integer of over 4300 digits (sys.get_int_max_str_digits)
+        digits = getattr(sys, "get_int_max_str_digits", lambda: 4300)()
+        why = f"integers of at most {digits} digits" if "digits" in str(exc) else _first_line(exc)
+        raise ScenarioError(p, "(syntax)", f"valid TOML ({why})") from None
+    _nesting_fault(data, p, "(syntax)")
+    return data
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = [x.strip() for x in str(exc).splitlines() if x.strip()]
+    return lines[0] if lines else type(exc).__name__
 
 
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:

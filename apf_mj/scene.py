@@ -247,7 +247,15 @@ def build_scene(scenario: Scenario, *, goal_marker: bool | None = None) -> Scene
     s.objname = s.refname = "base"
     s.intprm = [1 | 8, 1, 1]
 
-    model = spec.compile()
+    try:
+        model = spec.compile()
+    except ValueError as exc:  # MuJoCo's compiler: "Error: fromto points too close in geom ..."
+        from .errors import ScenarioError
+
+        why = "; ".join(x.strip() for x in str(exc).splitlines() if x.strip())
+        raise ScenarioError(
+            scenario.path, "(scene)", f"a scene MuJoCo can compile (it says: {why[:300]})"
+        ) from None
     return Scene(
         scenario,
         spec,

@@ -8,9 +8,12 @@ Every field is bounded (:data:`PLANNER_BOUNDS`, :data:`SIMULATION_BOUNDS`), so t
 passes validation can exhaust memory, hang or overflow a run: gains and thresholds <= 1e6,
 distances <= 100 m, ``sample_spacing`` >= 1 mm, ``step_size`` <= 1 rad, ``max_steps`` <= 1e6,
 ``minimum_horizon`` <= 1e4, ``escape_steps`` <= 1e5, ``max_escapes`` <= 1e4, ``ompl_budget``
-<= 600 s; ``timestep`` >= 10 us, ``control_period`` <= 1 s, ``settle_time`` <= 60 s (and <= 1e5
-control periods). What bounds a whole episode (:func:`episode_budget_fault`: <= 1e7 physics
-steps, <= 1 h simulated) needs both tables and is checked when a scenario is read.
+<= 600 s, ``ompl_velocity_scale``, ``ompl_acceleration`` and ``ompl_jerk`` >= 0.01,
+``guided_waypoint_spacing`` >= 1 mrad, ``ompl_budget * guided_max_queries`` <= 1 h (each
+derived where it is defined); ``timestep`` >= 10 us, ``control_period`` <= 1 s, ``settle_time``
+<= 60 s (and <= 1e5 control periods). What bounds a whole episode
+(:func:`episode_budget_fault`: <= 1e7 physics steps, <= 1 h simulated) needs both tables and is
+checked when a scenario is read.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from dataclasses import asdict, dataclass, fields
 __all__ = [
     "FIELD_VARIANTS",
     "MAX_PHYSICS_STEPS",
+    "MAX_SEARCH_TIME",
     "MAX_SIM_TIME",
     "PLANNER_BOUNDS",
     "REPULSION_PROFILES",
@@ -74,15 +78,35 @@ PLANNER_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "ompl_budget": (0.0, 600.0, True),  # [s] of RRT-Connect search per query
     "ompl_margin": (0.0, 1.0, False),  # [m]
     "ompl_seed": (1, 2**31 - 1, False),  # OMPL's RNG seed (> 0)
-    "ompl_velocity_scale": (0.0, 1.0, True),  # of the robot's joint speed limits
-    "ompl_acceleration": (0.0, 1000.0, True),  # [rad/s^2]
-    "ompl_jerk": (0.0, 1e5, True),  # [rad/s^3]
+    # The ompl baseline's motion limits, bounded below so that one rest-to-rest motion across
+    # the longest joint travel of any robot (D = 4 pi rad, a UR joint's whole range) at the
+    # slowest joint speed of any robot (the iiwa's 98 deg/s = 1.71 rad/s) fits well within an
+    # episode's simulated time (MAX_SIM_TIME, 1 h), each limit alone:
+    #   velocity: D / (0.01 * 1.71 rad/s) = 735 s;
+    #   acceleration (bang-bang, T = 2 sqrt(D / a)): 2 sqrt(4 pi / 0.01) = 71 s;
+    #   jerk (T = (32 D / j)^(1/3)): (32 * 4 pi / 0.01)^(1/3) = 34 s;
+    # together at most 840 s, under a quarter of the hour. (1e-6 ran for over 120 s at 2.4 GB,
+    # 1e-300 raised ruckig's RuckigError.) Whatever the limits, the timed path is sampled for at
+    # most max_steps control ticks (those an episode can play; <= 1e6 x 7 joints x 8 bytes =
+    # 56 MB): apf_mj/planners/ompl_baseline.py.
+    "ompl_velocity_scale": (1e-2, 1.0, False),  # of the robot's joint speed limits
+    "ompl_acceleration": (1e-2, 1000.0, False),  # [rad/s^2]
+    "ompl_jerk": (1e-2, 1e5, False),  # [rad/s^3]
     "guided_k_att_joint": (0.0, 1e6, True),
-    "guided_waypoint_spacing": (0.0, 1.0, True),  # [rad]
+    # >= 1 mrad: the oracle's simplified path is a few straight segments, each at most the
+    # joint space's diagonal (sqrt(7) * 4 pi = 33 rad); even 1000 rad of path is 1e6 waypoints
+    # (~170 MB of numpy rows) at 1 mrad, and apf_mj/planners/guided.py caps a path at
+    # MAX_GUIDED_WAYPOINTS whatever its length (1e-9 raised MemoryError at 3.5 GB).
+    "guided_waypoint_spacing": (1e-3, 1.0, False),  # [rad]
     "guided_advance": (0.0, 1.0, True),  # [rad]
     "guided_handover": (0.0, 1.0, True),  # [rad]
+    # 0: apf-guided never asks the oracle (the paper's APF with its escape)
     "guided_max_queries": (0, 1000, False),
 }
+#: [s] of OMPL search an apf-guided episode may spend at most: ompl_budget * guided_max_queries
+#: (each query searches up to ompl_budget). As long as the longest episode's simulated time
+#: (MAX_SIM_TIME); the bounds alone allowed 600 s * 1000 queries, a week.
+MAX_SEARCH_TIME = 3600.0
 #: (low, high, low_excluded) of each field of SimulationSettings [s].
 SIMULATION_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "timestep": (1e-5, 1.0, False),
@@ -189,9 +213,9 @@ class PlannerSettings:
                     raise ValueError(f"{f.name}: expected a number, got {value!r}")
                 if not math.isfinite(value) or value < 0:
                     raise ValueError(f"{f.name}: expected a finite number >= 0, got {value!r}")
-            elif f.type in ("int", int):
-                if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                    raise ValueError(f"{f.name}: expected a whole number >= 1, got {value!r}")
+            elif f.type in ("int", int):  # its range: PLANNER_BOUNDS (guided_max_queries >= 0)
+                if isinstance(value, bool) or not isinstance(value, int):
+                    raise ValueError(f"{f.name}: expected a whole number, got {value!r}")
             elif f.type in ("bool", bool):
                 if not isinstance(value, bool):
                     raise ValueError(f"{f.name}: expected true or false, got {value!r}")
@@ -210,6 +234,13 @@ class PlannerSettings:
                 f"gantry_field: expected one of {list(FIELD_VARIANTS)}, got {self.gantry_field!r}"
             )
         _check_bounds(self, PLANNER_BOUNDS)
+        search = self.ompl_budget * self.guided_max_queries
+        if search > MAX_SEARCH_TIME:
+            raise ValueError(
+                f"guided_max_queries: expected ompl_budget * guided_max_queries <= "
+                f"{MAX_SEARCH_TIME:g} s of OMPL search per episode (it is {search:g} s), "
+                f"got {self.guided_max_queries!r}"
+            )
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -39,7 +39,7 @@ class TimedPath:
 
     Attributes:
         q: joint targets [rad] at t = dt, 2 dt, ..., up to and including the end, shape (T, n);
-            the last row is the path's last waypoint exactly.
+            the last row is the path's last waypoint exactly (unless ``max_ticks`` cut it).
         dt: [s] the sampling period (the control period).
         duration: [s] of the whole motion (the sum of the segments' durations).
         segment_durations: [s] of each segment.
@@ -56,10 +56,16 @@ class TimedPath:
         return np.diff(q, axis=0) / self.dt
 
 
-def time_parameterise(path, v_max, a_max, j_max, dt: float) -> TimedPath:
+def time_parameterise(
+    path, v_max, a_max, j_max, dt: float, max_ticks: int | None = None
+) -> TimedPath:
     """The polyline ``path`` (k, n) [rad] as a rest-to-rest motion along each segment in turn,
     within per-joint limits ``v_max`` [rad/s], ``a_max`` [rad/s^2], ``j_max`` [rad/s^3]
-    (scalars or (n,)), sampled every ``dt`` [s] (see the module docstring)."""
+    (scalars or (n,)), sampled every ``dt`` [s] (see the module docstring).
+
+    ``max_ticks``: sample at most this many ticks (an episode's ``max_steps``: it plays no
+    more), so a slow motion cannot fill memory; the samples then stop short of the path's end
+    (``duration`` is still the whole motion's)."""
     ruckig = require_ruckig()
     path = np.asarray(path, dtype=float)
     if path.ndim != 2 or len(path) < 1:
@@ -85,13 +91,19 @@ def time_parameterise(path, v_max, a_max, j_max, dt: float) -> TimedPath:
         inp.target_position, inp.target_velocity, inp.target_acceleration = [1.0], [0.0], [0.0]
         inp.max_velocity, inp.max_acceleration, inp.max_jerk = [scale[0]], [scale[1]], [scale[2]]
         traj = ruckig.Trajectory(1)
-        result = otg.calculate(inp, traj)
+        try:
+            result = otg.calculate(inp, traj)
+        except ruckig.RuckigError as exc:  # limits too extreme for its numerics
+            raise ApfMjError(f"ruckig could not time a path segment: {exc}") from None
         if result not in (ruckig.Result.Working, ruckig.Result.Finished):
             raise ApfMjError(f"ruckig could not time a path segment: {result}")
         segments.append((a, d, traj))
         durations.append(float(traj.duration))
     total = float(sum(durations))
     ticks = max(1, int(np.ceil(total / dt - 1e-9)))
+    complete = max_ticks is None or ticks <= max_ticks
+    if not complete:
+        ticks = max(1, int(max_ticks or 1))
     out = np.empty((ticks, n))
     seg, t_start = 0, 0.0
     for k in range(ticks):
@@ -105,5 +117,6 @@ def time_parameterise(path, v_max, a_max, j_max, dt: float) -> TimedPath:
         a, d, traj = segments[seg]
         s = float(traj.at_time(min(t - t_start, durations[seg]))[0][0])
         out[k] = a + min(max(s, 0.0), 1.0) * d
-    out[-1] = path[-1]
+    if complete:
+        out[-1] = path[-1]
     return TimedPath(q=out, dt=float(dt), duration=total, segment_durations=durations)

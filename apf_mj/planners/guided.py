@@ -46,17 +46,28 @@ from .compiled import FastAPFPlanner
 __all__ = ["GuidedAPFPlanner", "waypoints"]
 
 HISTORY = 2000  # planner steps remembered for the way back into the margin (16 s at 125 Hz)
+#: Most waypoints of one path (1e6 rows of 7 joints: 56 MB): a longer path at the given spacing
+#: is cut more coarsely, evenly (settings.py bounds the spacing at >= 1 mrad, see there).
+MAX_GUIDED_WAYPOINTS = 1_000_000
 
 
 def waypoints(path: np.ndarray, spacing: float) -> np.ndarray:
     """The joint-space path (k, n) with points inserted so that consecutive ones are at most
-    ``spacing`` [rad] apart (Euclidean in joint space); the given points are kept."""
+    ``spacing`` [rad] apart (Euclidean in joint space); the given points are kept. At most
+    about :data:`MAX_GUIDED_WAYPOINTS` points: a longer path gets a larger spacing."""
     path = np.asarray(path, dtype=float)
-    out = [path[0]]
-    for a, b in zip(path[:-1], path[1:]):
-        m = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
-        out += [a + (b - a) * (i / m) for i in range(1, m + 1)]
-    return np.array(out)
+    lengths = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    total = float(lengths.sum())
+    if total / spacing > MAX_GUIDED_WAYPOINTS - len(path):
+        spacing = total / max(1, MAX_GUIDED_WAYPOINTS - len(path))
+    counts = [max(1, int(np.ceil(d / spacing))) for d in lengths]
+    out = np.empty((1 + sum(counts), path.shape[1]))
+    out[0] = path[0]
+    k = 1
+    for a, b, m in zip(path[:-1], path[1:], counts):
+        out[k : k + m] = a + (b - a) * (np.arange(1, m + 1) / m)[:, None]
+        k += m
+    return out
 
 
 class GuidedAPFPlanner:
@@ -124,7 +135,7 @@ class GuidedAPFPlanner:
         self.guided = False
         self.last_answer: Feasibility | None = None
         self.trap_reason = None
-        if self._own_branch_blocked():
+        if self.settings.guided_max_queries > 0 and self._own_branch_blocked():
             self._plan()
 
     def step(self) -> StepInfo:

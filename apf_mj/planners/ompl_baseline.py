@@ -97,7 +97,12 @@ class OmplPlanner:
         v_max = s.ompl_velocity_scale * np.asarray(self.kin.robot.velocity_limits, dtype=float)
         assert plan.path is not None  # a feasible answer has a path
         self.timed = time_parameterise(
-            plan.path, v_max, s.ompl_acceleration, s.ompl_jerk, self.control_period
+            plan.path,
+            v_max,
+            s.ompl_acceleration,
+            s.ompl_jerk,
+            self.control_period,
+            max_ticks=s.max_steps,  # an episode plays no more: memory <= max_steps ticks
         )
 
     def step(self) -> StepInfo:

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..dh import DHTable
 
-__all__ = ["MODELS_DIR", "Capsule", "Robot", "Tool", "ToolIK"]
+__all__ = ["MODELS_DIR", "TOOL_SIZE", "Capsule", "Robot", "Tool", "ToolIK"]
 
 #: Folder of the generated MJCF files, ``models/<name>.xml``: a checkout's models/, or the
 #: installed package's copy (:mod:`apf_mj.resources`; ``apf-mj model`` writes elsewhere there).
@@ -36,6 +36,12 @@ class Capsule:
     p0: tuple[float, float, float]
     p1: tuple[float, float, float]
     radius: float  # [m]
+
+
+#: [m] the bounds of a tool's length and radius. Below 0.1 mm (the obstacles' MIN_SIZE too)
+#: MuJoCo cannot compile the capsule: a length of 1e-7 m is "fromto points too close", a radius
+#: of 1e-7 m gives the flange link an inertia without positive eigenvalues; 0.1 mm compiles.
+TOOL_SIZE = (1e-4, 2.0)
 
 
 @dataclass(frozen=True)
@@ -54,8 +60,15 @@ class Tool:
     def __post_init__(self):
         for key in ("length", "radius"):
             v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 2.0:
-                raise ValueError(f"tool.{key}: expected a number in (0, 2] [m], got {v!r}")
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float))
+                or not TOOL_SIZE[0] <= v <= TOOL_SIZE[1]
+            ):
+                raise ValueError(
+                    f"tool.{key}: expected a number in [{TOOL_SIZE[0]:g}, {TOOL_SIZE[1]:g}] [m], "
+                    f"got {v!r}"
+                )
 
     def matrix(self) -> np.ndarray:
         """^nT_tcp: the TCP in the flange frame, a 4x4 transform (a translation along z)."""

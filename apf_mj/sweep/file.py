@@ -193,8 +193,12 @@ def load_sweep(path: str | Path) -> Sweep:
             r.fail(key, "a value (it is missing)")
     if not isinstance(data["name"], str) or not data["name"]:
         r.fail("name", "a non-empty string", data["name"])
-    if not isinstance(data["base"], str):
-        r.fail("base", "the path of a scenario file (relative to this file) or a shipped name")
+    if not isinstance(data["base"], str) or "\0" in data["base"]:
+        r.fail(
+            "base",
+            "the path of a scenario file (relative to this file; no NUL byte) or a shipped name",
+            data["base"],
+        )
     base_path = (p.parent / data["base"]) if (p.parent / data["base"]).exists() else data["base"]
     base = load_scenario(base_path)
     base_document = read_toml(resolve_path(base_path))
@@ -362,6 +366,18 @@ def load_sweep(path: str | Path) -> Sweep:
         for i, v in enumerate(listed):
             r.check_keys(v, names, f"variant[{i}].", "a [[variant]] table (planner settings)")
         variants = tuple(dict(v) for v in listed)
+    # Every variant's label names its rows (episodes.csv's variant_label, report's sections):
+    # two variants with one label would be merged there, so each label once.
+    seen: dict[str, int] = {}
+    for i, v in enumerate(variants):
+        label = ",".join(f"{k}={_fmt(x)}" for k, x in v.items()) or "default"
+        if label in seen:
+            where = f"variant[{i}]" if "variant" in data else "variants"
+            r.fail(
+                where,
+                f"variants that differ (variant {i} repeats variant {seen[label]}: {label})",
+            )
+        seen[label] = i
     for i, v in enumerate(variants):
         try:
             planner = replace(base.planner, **v)
