@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ApfMjError
+from .outputs import save_figure
 
 __all__ = ["joint_labels", "plot_episode"]
 
@@ -63,8 +64,7 @@ def plot_episode(traj, result, scenario, out_dir, stem: str) -> list[Path]:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()
-    paths.append(out_dir / f"{stem}_joints.png")
-    fig.savefig(paths[-1])
+    paths.append(save_figure(fig, out_dir / f"{stem}_joints.png"))
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
@@ -88,7 +88,6 @@ def plot_episode(traj, result, scenario, out_dir, stem: str) -> list[Path]:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    paths.append(out_dir / f"{stem}_distances.png")
-    fig.savefig(paths[-1])
+    paths.append(save_figure(fig, out_dir / f"{stem}_distances.png"))
     plt.close(fig)
     return paths

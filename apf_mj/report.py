@@ -31,7 +31,7 @@ from __future__ import annotations
 import json
 import logging
 import math
-from collections import Counter
+import os
 from functools import partial
 from itertools import combinations
 from pathlib import Path
@@ -39,8 +39,10 @@ from pathlib import Path
 import numpy as np
 
 from .episode import OUTCOMES
-from .errors import ApfMjError
-from .sweep.results import scan
+from .errors import ApfMjError, ApfMjTypeError
+from .outputs import resolve_folder, save_figure, write_atomic
+from .sweep.results import CSV_NAME, read_folder
+from .sweep.table import Table
 
 __all__ = [
     "by_speed",
@@ -69,99 +71,126 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def _num(rows, key):
-    out = []
-    for r in rows:
-        v = r.get(key, "")
-        if v not in ("", None):
-            out.append(float(v))
-    return np.asarray(out)
+def _table(rows) -> Table:
+    """``rows`` as a :class:`~apf_mj.sweep.table.Table` (a table, or rows as mappings)."""
+    if isinstance(rows, Table):
+        return rows
+    if isinstance(rows, (str, bytes)) or not hasattr(rows, "__iter__"):
+        raise ApfMjTypeError(
+            f"rows: expected a Table or an iterable of row mappings, got {type(rows).__name__}"
+        )
+    return Table.from_rows(rows)
+
+
+def _finite(a: np.ndarray) -> np.ndarray:
+    return a[np.isfinite(a)]
 
 
 def _mean(a: np.ndarray) -> float | None:
     """The mean, or None for no values (a variant whose episodes all ended as errors)."""
+    a = _finite(a)
     return float(a.mean()) if len(a) else None
 
 
+def _median(a: np.ndarray) -> float | None:
+    a = _finite(a)
+    return float(np.median(a)) if len(a) else None
+
+
 def _pct(a: np.ndarray, qs=(5, 50, 95)) -> dict:
+    a = _finite(a)
     if len(a) == 0:
         return {f"p{q}": None for q in qs}
     return {f"p{q}": float(np.percentile(a, q)) for q in qs}
 
 
-def _touched(row: dict) -> bool:
-    """Any MuJoCo contact of the robot: with an obstacle, the floor or itself."""
-    return any(float(row.get(k) or 0) > 0 for k in ("contacts", "floor_contacts", "self_contacts"))
+def _touched(t: Table) -> np.ndarray:
+    """Per row, any MuJoCo contact of the robot: with an obstacle, the floor or itself."""
+    c = t.columns()
+    return (
+        (np.nan_to_num(c["contacts"]) > 0)
+        | (np.nan_to_num(c["floor_contacts"]) > 0)
+        | (np.nan_to_num(c["self_contacts"]) > 0)
+    )
 
 
-def _feasibility(rs: list[dict]) -> dict:
-    """The feasibility part of a variant's summary (rows labelled by the oracle)."""
-    labels = Counter(r.get("feasible") or "" for r in rs)
-    feasible = [r for r in rs if r.get("feasible") == "feasible"]
-    ok = [r for r in feasible if r["outcome"] == "reached"]
-    lo, hi = wilson_interval(len(ok), len(feasible))
+def _counts(codes: np.ndarray, names: list[str]) -> dict[str, int]:
+    n = np.bincount(codes.astype(np.int64), minlength=len(names)) if len(codes) else []
+    return {s: int(k) for s, k in zip(names, n) if k}
+
+
+def _feasibility(t: Table, m: np.ndarray, reached: np.ndarray) -> dict:
+    """The feasibility part of a variant's summary (rows ``m`` labelled by the oracle)."""
+    labels = _counts(t.columns()["feasible"][m], t.feasibility)
+    feasible = m & t.feasible_is("feasible")
+    ok = int((feasible & reached).sum())
+    n = int(feasible.sum())
+    lo, hi = wilson_interval(ok, n)
+    failed = _counts(t.columns()["outcome"][feasible & ~reached], t.outcomes)
     return {
-        "labelled": len(rs) - labels.get("", 0),
-        "feasible": len(feasible),
+        "labelled": int(m.sum()) - labels.get("", 0),
+        "feasible": n,
         "infeasible": labels.get("infeasible", 0),
         "unknown": labels.get("unknown", 0),
         "unlabelled": labels.get("", 0),
-        "success_feasible": len(ok),
-        "success_feasible_rate": len(ok) / len(feasible) if feasible else None,
+        "success_feasible": ok,
+        "success_feasible_rate": ok / n if n else None,
         "success_feasible_ci95": [lo, hi],
-        "failed_feasible_outcomes": dict(
-            Counter(r["outcome"] for r in feasible if r["outcome"] != "reached")
-        ),
+        "failed_feasible_outcomes": failed,
     }
 
 
-def summarize(rows: list[dict]) -> dict:
-    """The statistics of episodes.csv rows, per variant."""
-    variants: dict[str, list[dict]] = {}
-    for r in rows:
-        variants.setdefault(r.get("variant_label") or r["variant"], []).append(r)
+def summarize(rows) -> dict:
+    """The statistics of a sweep's rows, per variant: ``rows`` a
+    :class:`~apf_mj.sweep.table.Table` or rows as mappings (``episodes.csv`` rows).
+
+    Raises:
+        ApfMjError: rows without the key columns (``variant``, ``episode``, ``outcome``).
+    """
+    t = _table(rows)
+    c = t.columns()
+    invalid = t.outcome_is(*INVALID)
+    reached = t.outcome_is("reached")
+    touched = _touched(t)
     out = {}
-    for label, rs in sorted(variants.items(), key=lambda kv: int(kv[1][0]["variant"])):
-        outcomes = Counter(r["outcome"] for r in rs)
-        valid = [r for r in rs if r["outcome"] not in INVALID]
-        ok = [r for r in valid if r["outcome"] == "reached"]
-        contact = [r for r in valid if _touched(r)]
-        bugs = [r for r in ok if _touched(r)]
-        lo, hi = wilson_interval(len(ok), len(valid))
-        escapes = _num(valid, "escapes")
-        escaped_ok = sum(1 for r in ok if float(r.get("escapes") or 0) > 0)
+    for g in t.order():
+        label = t.labels[g]
+        m = c["group"] == g
+        valid = m & ~invalid
+        ok = valid & reached
+        bugs = ok & touched
+        n_valid, n_ok, n_contact = int(valid.sum()), int(ok.sum()), int((valid & touched).sum())
+        lo, hi = wilson_interval(n_ok, n_valid)
+        escapes = c["escapes"][valid]
+        outcomes = _counts(c["outcome"][m], t.outcomes)
         out[label] = {
-            "variant": int(rs[0]["variant"]),
-            "episodes": len(rs),
-            "valid": len(valid),
-            "success": len(ok),
-            "success_rate": len(ok) / len(valid) if valid else None,
+            "variant": t.numbers[g],
+            "episodes": int(m.sum()),
+            "valid": n_valid,
+            "success": n_ok,
+            "success_rate": n_ok / n_valid if n_valid else None,
             "success_ci95": [lo, hi],
-            "collision": len(contact),
-            "collision_rate": len(contact) / len(valid) if valid else None,
-            "collision_ci95": list(wilson_interval(len(contact), len(valid))),
-            "success_with_contact": len(bugs),
+            "collision": n_contact,
+            "collision_rate": n_contact / n_valid if n_valid else None,
+            "collision_ci95": list(wilson_interval(n_contact, n_valid)),
+            "success_with_contact": int(bugs.sum()),
             "success_with_contact_episodes": [
-                (int(r["episode"]), int(r["start_index"])) for r in bugs
-            ][:20],
+                (int(e), int(s)) for e, s in zip(c["episode"][bugs][:20], c["start"][bugs][:20])
+            ],
             "outcomes": {k: outcomes.get(k, 0) for k in ALL_OUTCOMES},
-            "min_clearance_m": _pct(_num(valid, "min_clearance")),
-            "steps_to_goal": _pct(_num(ok, "steps")),
-            "path_length_m": _pct(_num(ok, "path_length")),
-            "time_to_goal_s": _pct(_num(ok, "sim_time")),
-            "global_queries_mean": _mean(_num(valid, "global_queries")),
-            **_feasibility(rs),
+            "min_clearance_m": _pct(c["min_clearance"][valid]),
+            "steps_to_goal": _pct(c["steps"][ok]),
+            "path_length_m": _pct(c["path_length"][ok]),
+            "time_to_goal_s": _pct(c["sim_time"][ok]),
+            "global_queries_mean": _mean(c["global_queries"][valid]),
+            **_feasibility(t, m, reached),
             "planner_step_us": {
-                "p50": float(np.median(_num(valid, "planner_step_us_p50")))
-                if len(_num(valid, "planner_step_us_p50"))
-                else None,
-                "p98": float(np.median(_num(valid, "planner_step_us_p98")))
-                if len(_num(valid, "planner_step_us_p98"))
-                else None,
+                "p50": _median(c["planner_step_us_p50"][valid]),
+                "p98": _median(c["planner_step_us_p98"][valid]),
             },
-            "local_minima_mean": _mean(_num(valid, "local_minima")),
-            "episodes_with_escapes": int((escapes > 0).sum()),
-            "successes_after_escape": escaped_ok,
+            "local_minima_mean": _mean(c["local_minima"][valid]),
+            "episodes_with_escapes": int((_finite(escapes) > 0).sum()),
+            "successes_after_escape": int((ok & (np.nan_to_num(c["escapes"]) > 0)).sum()),
         }
     return out
 
@@ -170,46 +199,40 @@ def summarize(rows: list[dict]) -> dict:
 SPEED_BIN = 0.1
 
 
-def _speed(row: dict) -> float | None:
-    """The fastest moving obstacle's speed of a row [m/s] (None: no moving obstacle)."""
-    speeds = [
-        float(v) for k, v in row.items() if k.startswith("obstacle") and k.endswith("_speed") and v
-    ]
-    return max(speeds) if speeds else None
-
-
-def by_speed(rows: list[dict]) -> list[dict]:
+def by_speed(rows) -> list[dict]:
     """Per variant and obstacle-speed bin (``SPEED_BIN`` wide, [lo, hi)), over the valid rows:
     their number, collisions (any contact) and successes, each rate with its 95 % Wilson
     interval, and the median tracking error p95 [m] where the rows tracked a moving goal.
-    Empty for a sweep without moving obstacles."""
-    table: dict[tuple[str, int], list[dict]] = {}
-    order: dict[str, int] = {}
-    for r in rows:
-        v = _speed(r)
-        if v is None or r["outcome"] in INVALID:
-            continue
-        label = r.get("variant_label") or str(r["variant"])
-        order.setdefault(label, int(r["variant"]))
-        table.setdefault((label, int(math.floor(v / SPEED_BIN + 1e-9))), []).append(r)
+    Empty for a sweep without moving obstacles. ``rows``: as :func:`summarize` takes them."""
+    t = _table(rows)
+    c = t.columns()
+    moving = np.isfinite(c["speed"]) & ~t.outcome_is(*INVALID)
+    if not moving.any():
+        return []
+    bins = np.floor(c["speed"][moving] / SPEED_BIN + 1e-9).astype(np.int64)
+    groups = c["group"][moving]
+    hit_all, ok_all = _touched(t)[moving], t.outcome_is("reached")[moving]
+    track_all = c["tracking_error_p95"][moving]
+    rank = {g: i for i, g in enumerate(t.order())}
     out = []
-    for (label, b), rs in sorted(table.items(), key=lambda kv: (order[kv[0][0]], kv[0][1])):
-        hit = sum(1 for r in rs if _touched(r))
-        ok = sum(1 for r in rs if r["outcome"] == "reached")
-        track = _num(rs, "tracking_error_p95")
+    for g, b in sorted(
+        {(int(g), int(b)) for g, b in zip(groups, bins)}, key=lambda k: (rank[k[0]], k[1])
+    ):
+        m = (groups == g) & (bins == b)
+        n, hit, ok = int(m.sum()), int(hit_all[m].sum()), int(ok_all[m].sum())
         out.append(
             {
-                "variant": label,
+                "variant": t.labels[g],
                 "speed_low": round(b * SPEED_BIN, 6),
                 "speed_high": round((b + 1) * SPEED_BIN, 6),
-                "valid": len(rs),
+                "valid": n,
                 "collision": hit,
-                "collision_rate": hit / len(rs),
-                "collision_ci95": list(wilson_interval(hit, len(rs))),
+                "collision_rate": hit / n,
+                "collision_ci95": list(wilson_interval(hit, n)),
                 "success": ok,
-                "success_rate": ok / len(rs),
-                "success_ci95": list(wilson_interval(ok, len(rs))),
-                "tracking_error_p95_median": float(np.median(track)) if len(track) else None,
+                "success_rate": ok / n,
+                "success_ci95": list(wilson_interval(ok, n)),
+                "tracking_error_p95_median": _median(track_all[m]),
             }
         )
     return out
@@ -265,11 +288,7 @@ def holm_adjust(pvalues: list[float]) -> list[float]:
     return out
 
 
-def _label_of(r: dict) -> str:
-    return r.get("variant_label") or r["variant"]
-
-
-def paired_comparison(rows: list[dict]) -> list[dict]:
+def paired_comparison(rows) -> list[dict]:
     """Every pair (A, B) of variants (in variant order, A first) on the same rows.
 
     The rows of a pair are the (episode, start_index) that both variants have as *valid* rows
@@ -279,43 +298,44 @@ def paired_comparison(rows: list[dict]) -> list[dict]:
     ``p_value`` (:func:`mcnemar_exact` of ``only_a`` and ``only_b``), ``p_holm`` (Holm-adjusted
     over all the pairs) and per problem (``episode``; its starts together): ``problems``,
     ``a_wins`` (A reaches from more of the problem's paired starts than B), ``b_wins`` and
-    ``ties``.
+    ``ties``. ``rows``: as :func:`summarize` takes them.
     """
-    valid: dict[str, dict[tuple[int, int], bool]] = {}
-    number: dict[str, int] = {}
-    for r in rows:
-        label = _label_of(r)
-        number.setdefault(label, int(r["variant"]))
-        if r["outcome"] in INVALID:
-            continue
-        key = (int(r["episode"]), int(r.get("start_index") or 0))
-        valid.setdefault(label, {})[key] = r["outcome"] == "reached"
-    labels = sorted(number, key=lambda v: number[v])
+    t = _table(rows)
+    c = t.columns()
+    valid = ~t.outcome_is(*INVALID)
+    reached = t.outcome_is("reached")
+    per: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    for g in range(len(t.labels)):
+        m = valid & (c["group"] == g)
+        key = c["episode"][m] * (1 << 24) + c["start"][m]
+        # the last row of a key counts (rows of one folder have one per key)
+        rev_key, rev_first = np.unique(key[::-1], return_index=True)
+        last = len(key) - 1 - rev_first
+        per[g] = (rev_key, reached[m][last], c["episode"][m][last])
     out: list[dict] = []
-    for a, b in combinations(labels, 2):
-        ra, rb = valid.get(a, {}), valid.get(b, {})
-        keys = sorted(set(ra) & set(rb))
-        cells = Counter((ra[k], rb[k]) for k in keys)
-        per_problem: dict[int, list[int]] = {}
-        for k in keys:
-            score = per_problem.setdefault(k[0], [0, 0])
-            score[0] += ra[k]
-            score[1] += rb[k]
-        only_a, only_b = cells[(True, False)], cells[(False, True)]
+    for ga, gb in combinations(t.order(), 2):
+        ka, ra, ea = per[ga]
+        kb, rb, _ = per[gb]
+        _, ia, ib = np.intersect1d(ka, kb, assume_unique=True, return_indices=True)
+        xa, xb, ep = ra[ia], rb[ib], ea[ia]
+        only_a, only_b = int((xa & ~xb).sum()), int((~xa & xb).sum())
+        problems, inv = np.unique(ep, return_inverse=True)
+        sa = np.bincount(inv, weights=xa, minlength=len(problems))
+        sb = np.bincount(inv, weights=xb, minlength=len(problems))
         out.append(
             {
-                "a": a,
-                "b": b,
-                "pairs": len(keys),
-                "both": cells[(True, True)],
+                "a": t.labels[ga],
+                "b": t.labels[gb],
+                "pairs": len(ia),
+                "both": int((xa & xb).sum()),
                 "only_a": only_a,
                 "only_b": only_b,
-                "neither": cells[(False, False)],
+                "neither": int((~xa & ~xb).sum()),
                 "p_value": mcnemar_exact(only_a, only_b),
-                "problems": len(per_problem),
-                "a_wins": sum(1 for sa, sb in per_problem.values() if sa > sb),
-                "b_wins": sum(1 for sa, sb in per_problem.values() if sb > sa),
-                "ties": sum(1 for sa, sb in per_problem.values() if sa == sb),
+                "problems": len(problems),
+                "a_wins": int((sa > sb).sum()),
+                "b_wins": int((sb > sa).sum()),
+                "ties": int((sa == sb).sum()),
             }
         )
     for pair, adjusted in zip(out, holm_adjust([p["p_value"] for p in out])):
@@ -462,7 +482,7 @@ def _markdown(
 
 def _save(plt, fig, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure(fig, path)  # never through a link planted in the folder
     plt.close(fig)
     return path
 
@@ -471,7 +491,7 @@ def _save(plt, fig, path: Path) -> Path:
 SMALL_N = 30
 
 
-def _plots(summary: dict, rows: list[dict], out: Path, name: str = "") -> list[Path]:
+def _plots(summary: dict, rows: Table, out: Path, name: str = "") -> list[Path]:
     """``success_by_variant.png``, ``clearance_histogram.png`` and ``outcomes.png``: titled,
     the counts written on the bars, the clearance histograms on the same bins for every
     variant (a dot per episode when every variant has fewer than :data:`SMALL_N`)."""
@@ -517,13 +537,11 @@ def _plots(summary: dict, rows: list[dict], out: Path, name: str = "") -> list[P
     ax.set_title(f"{where}success over valid episodes (reached / valid)", fontsize=10)
     paths.append(_save(plt, fig, out / "success_by_variant.png"))
 
+    c = rows.columns()
+    valid = ~rows.outcome_is(*INVALID)
     values = {
-        v: _num(
-            [r for r in rows if _label_of(r) == v and r["outcome"] not in INVALID], "min_clearance"
-        )
-        for v in labels
+        v: _finite(c["min_clearance"][valid & (c["group"] == rows.labels.index(v))]) for v in labels
     }
-    values = {v: a[np.isfinite(a)] for v, a in values.items()}
     counts = {v: len(a) for v, a in values.items()}
     filled = [a for a in values.values() if len(a)]
     small = max(counts.values(), default=0) < SMALL_N
@@ -619,20 +637,22 @@ def _plots(summary: dict, rows: list[dict], out: Path, name: str = "") -> list[P
 
 def _write_set_report(out: Path, parts: list[dict], *, plots: bool) -> dict:
     """The report of a sweep set's folder: each part's, then one table of them all."""
+    from .sweep.sets import part_folder
+
     combined: dict = {}
     lines = [f"# Sweep set report: {out.name}", "", _SET_HEADER, _SET_RULE]
-    all_rows: list[dict] = []
+    tables: list[Table] = []
     for part in parts:
-        folder = out / part["name"]
-        if not (folder / "episodes.csv").exists():
+        folder = part_folder(out, part["name"])
+        if not os.path.lexists(folder / CSV_NAME):
             lines.append(f"| {part['name']} | (not run) |" + " |" * 7)
             continue
-        summary = write_report(folder, plots=plots)
+        summary, table = _report_folder(folder, plots=plots)
         for label, s in summary.items():
             combined[f"{part['name']}: {label}"] = s
             lines.append(_set_row(part["name"], label, s))
-        all_rows += scan(folder / "episodes.csv", outcomes=ALL_OUTCOMES).rows
-    speeds = by_speed(all_rows)
+        tables.append(table)
+    speeds = by_speed(Table.concat(tables))
     if speeds:
         lines += _speed_markdown(speeds)
         lines[-len(speeds) - 4] = "## Against the moving obstacle's speed (every part)"
@@ -644,13 +664,33 @@ def _write_set_report(out: Path, parts: list[dict], *, plots: bool) -> dict:
         "contact. Each part's own report is in its folder.",
         "",
     ]
-    try:
-        doc = {"parts": combined, **({"by_speed": speeds} if speeds else {})}
-        (out / "summary.json").write_text(json.dumps(doc, indent=2, default=str))
-        (out / "report.md").write_text("\n".join(lines))
-    except OSError as exc:
-        raise ApfMjError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
+    doc = {"parts": combined, **({"by_speed": speeds} if speeds else {})}
+    _write_outputs(out, {"summary.json": _json(doc), "report.md": "\n".join(lines)})
     return combined
+
+
+def _json(doc) -> str:
+    """``doc`` as strict JSON: a non-finite number (NaN, inf) is written as null."""
+
+    def clean(x):
+        if isinstance(x, float):
+            return x if math.isfinite(x) else None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        return x
+
+    return json.dumps(clean(doc), indent=2, default=str, allow_nan=False)
+
+
+def _write_outputs(out: Path, files: dict[str, str]) -> None:
+    """Write the report's files in ``out``, each atomically and never through a link."""
+    for name, text in files.items():
+        try:
+            write_atomic(out / name, text)
+        except OSError as exc:
+            raise ApfMjError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
 
 
 _SET_HEADER = (
@@ -681,49 +721,50 @@ def _set_row(part: str, label: str, s: dict) -> str:
     )
 
 
-def write_report(out_dir, *, plots: bool = True) -> dict:
-    """Read ``OUT/episodes.csv``; write ``report.md``, ``summary.json`` and plots; return the
-    summary. A sweep set's folder (:mod:`apf_mj.sweep.sets`) reports each part in its own
-    folder and writes one table of them all in ``OUT/report.md``; its summary's labels are
-    ``PART: VARIANT``."""
-    from .sweep.sets import set_parts
-
-    out = Path(out_dir)
-    parts = set_parts(out) if out.is_dir() else None
-    if parts is not None:
-        return _write_set_report(out, parts, plots=plots)
-    csv_path = out / "episodes.csv"
-    if not out.is_dir():
-        raise ApfMjError(f"{out}: expected a sweep's results folder")
-    meta = {}
-    if (out / "sweep.json").exists():
-        try:
-            meta = json.loads((out / "sweep.json").read_text())
-        except (ValueError, UnicodeDecodeError) as exc:
-            raise ApfMjError(f"{out / 'sweep.json'}: not readable JSON ({exc})") from None
-        if not isinstance(meta, dict):
-            raise ApfMjError(f"{out / 'sweep.json'}: expected a JSON object")
-    labels = meta.get("variants") if isinstance(meta.get("variants"), list) else None
-    found = scan(csv_path, labels=labels, outcomes=ALL_OUTCOMES)
-    if found.header is not None and not {"episode", "variant", "outcome"} <= set(found.header):
-        raise ApfMjError(f"{csv_path}: not a sweep's episodes.csv (no episode/outcome columns)")
-    rows = found.rows
-    problems = found.problems(csv_path)
+def _report_folder(out: Path, *, plots: bool) -> tuple[dict, Table]:
+    """Report one sweep's results folder: (its summary, its rows as a table)."""
+    csv_path = out / CSV_NAME
+    table = Table()
+    ix, meta = read_folder(out, outcomes=ALL_OUTCOMES, collector=table.collector)
+    table.keep(ix.kept)
+    problems = ix.problems(csv_path)
     for line in problems:
         log.warning(line)
-    if not rows:
+    if not len(table):
         raise ApfMjError(f"{csv_path}: no episodes to report (run apf-mj sweep first)")
-    summary = summarize(rows)
-    paired = paired_comparison(rows)
-    speeds = by_speed(rows)
+    summary = summarize(table)
+    paired = paired_comparison(table)
+    speeds = by_speed(table)
     doc = {"meta": meta, "variants": summary, "paired": paired, "data_problems": problems}
     if speeds:
         doc["by_speed"] = speeds
-    try:
-        (out / "summary.json").write_text(json.dumps(doc, indent=2, default=str))
-        (out / "report.md").write_text(_markdown(summary, meta, problems, paired, speeds))
-        if plots:
-            _plots(summary, rows, out, str(meta.get("name") or ""))
-    except OSError as exc:
-        raise ApfMjError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
-    return summary
+    _write_outputs(
+        out,
+        {
+            "summary.json": _json(doc),
+            "report.md": _markdown(summary, meta, problems, paired, speeds),
+        },
+    )
+    if plots:
+        try:
+            _plots(summary, table, out, str(meta.get("name") or ""))
+        except OSError as exc:
+            raise ApfMjError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
+    return summary, table
+
+
+def write_report(out_dir, *, plots: bool = True) -> dict:
+    """Read ``OUT/episodes.csv`` (checked against ``OUT/sweep.json``: a row of another sweep
+    is a bad line, named in the report); write ``report.md``, ``summary.json`` and plots;
+    return the summary. Memory stays bounded whatever the number of rows (a column store,
+    :class:`~apf_mj.sweep.table.Table`). A sweep set's folder (:mod:`apf_mj.sweep.sets`)
+    reports each part in its own folder and writes one table of them all in
+    ``OUT/report.md``; its summary's labels are ``PART: VARIANT``. No file is written through
+    a symbolic link (:mod:`apf_mj.outputs`)."""
+    from .sweep.sets import set_parts
+
+    out = resolve_folder(out_dir, "results folder")
+    parts = set_parts(out) if out.is_dir() else None
+    if parts is not None:
+        return _write_set_report(out, parts, plots=plots)
+    return _report_folder(out, plots=plots)[0]

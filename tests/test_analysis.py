@@ -30,6 +30,8 @@ from apf_mj.sweep import (
 from apf_mj.sweep.results import CSV_NAME, META_NAME, format_rows, scan
 from apf_mj.sweep.rows import error_rows, sweep_cells, variant_columns
 
+from ._folders import write_folder
+
 #: Three variants that set different keys: each row must still have every variant_ column.
 SWEEP = f"""
 name = "analysis"
@@ -310,10 +312,7 @@ def test_per_problem_wins_with_several_starts():
 
 def test_report_has_the_paired_table(tmp_path):
     rows = _pairs_example()
-    with open(tmp_path / CSV_NAME, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
-        w.writeheader()
-        w.writerows(rows)
+    write_folder(tmp_path, rows)
     write_report(tmp_path)
     text = (tmp_path / "report.md").read_text()
     assert "## Paired comparison (the same problems)" in text

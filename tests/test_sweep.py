@@ -16,6 +16,8 @@ from apf_mj.report import summarize, wilson_interval, write_report
 from apf_mj.scenario import SCENARIO_DIR
 from apf_mj.sweep import ROW_KEY, TIMING_COLUMNS, load_sweep, problem, read_rows, run_sweep
 
+from ._folders import write_folder
+
 SWEEP = f"""
 name = "t"
 base = "{SCENARIO_DIR / "paper_sphere.toml"}"
@@ -377,12 +379,8 @@ def test_report_plots_at_full_success(tmp_path):
         )
         for i in range(4)
     ]
-    import csv
 
-    with open(tmp_path / "episodes.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_folder(tmp_path, rows)
     summary = write_report(tmp_path)
     assert summary["v"]["success_rate"] == 1.0
     assert (tmp_path / "success_by_variant.png").exists()
@@ -390,7 +388,6 @@ def test_report_plots_at_full_success(tmp_path):
 
 def test_report_of_a_variant_with_only_error_rows(tmp_path):
     """Every episode an error: no warning, no crash, the rates say 0 of n."""
-    import csv
     import warnings
 
     rows = [
@@ -404,10 +401,7 @@ def test_report_of_a_variant_with_only_error_rows(tmp_path):
         }
         for i in range(3)
     ]
-    with open(tmp_path / "episodes.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
-        w.writeheader()
-        w.writerows(rows)
+    write_folder(tmp_path, rows)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         s = write_report(tmp_path)["v"]
@@ -432,13 +426,9 @@ def test_summary_over_feasible_episodes(tmp_path):
     assert s["failed_feasible_outcomes"] == {"local_minimum": 1}
     assert s["time_to_goal_s"]["p50"] == 2.0
     assert s["global_queries_mean"] == 1.5  # over the rows that have the column
-    import csv
 
     unlabelled = [_reached_row(i) for i in range(2)]
-    with open(tmp_path / "episodes.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(unlabelled[0]), lineterminator="\n")
-        w.writeheader()
-        w.writerows(unlabelled)
+    write_folder(tmp_path, unlabelled)
     s = write_report(tmp_path, plots=False)["v"]
     assert s["labelled"] == 0 and s["success_feasible_rate"] is None
     assert s["global_queries_mean"] is None

@@ -20,11 +20,15 @@ from __future__ import annotations
 
 import csv
 import io
-import json
+import itertools
+import os
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import ApfMjError
-from .results import CSV_NAME, LOCK_NAME, META_NAME, REJECTED_NAME, _line, scan, write_atomic
+from ..outputs import check_output, open_read, resolve_folder, write_atomic
+from .results import CSV_NAME, LOCK_NAME, META_NAME, REJECTED_NAME, _line, read_folder
 from .rows import column_types
 
 __all__ = ["SORTED_NAME", "export_sorted", "read_episodes", "sorted_rows"]
@@ -33,73 +37,57 @@ __all__ = ["SORTED_NAME", "export_sorted", "read_episodes", "sorted_rows"]
 SORTED_NAME = "episodes_sorted.csv"
 
 
-def _labels(folder: Path) -> list[str] | None:
-    """The variants' labels from ``sweep.json`` (None without one), so rows are checked."""
-    meta_path = folder / META_NAME
-    if not meta_path.exists():
-        return None
-    try:
-        meta = json.loads(meta_path.read_text())
-    except (ValueError, UnicodeDecodeError, OSError) as exc:
-        raise ApfMjError(f"{meta_path}: not readable JSON ({exc})") from None
-    labels = meta.get("variants") if isinstance(meta, dict) else None
-    return labels if isinstance(labels, list) else None
+def _write_sorted(folder: Path, write) -> dict:
+    """Index ``folder``'s rows (:func:`~.results.read_folder`) and hand ``write`` the header
+    and the lines of the valid rows of complete tasks in (episode, variant, start_index)
+    order, a chunk at a time (bounded memory); what was read."""
+    from ..report import ALL_OUTCOMES
+
+    ix, _ = read_folder(folder, outcomes=ALL_OUTCOMES)
+    csv_path = folder / CSV_NAME
+    assert ix.header is not None  # read_folder refuses a file without one
+    complete = ix.complete_mask()
+    rows = np.flatnonzero(complete)
+    rows = rows[np.lexsort((ix.start[rows], ix.variant[rows], ix.episode[rows]))]
+    with open_read(csv_path) as fh:
+        write(itertools.chain([_line(ix.header).encode()], ix.lines(fh, rows)))
+    return {
+        "rows": len(rows),
+        "tasks": len(np.unique(ix.episode[rows] * (1 << 24) + ix.variant[rows])),
+        "incomplete_rows": int((~complete).sum()),
+        "bad_lines": len(ix.bad),
+        "torn_bytes": ix.torn[1],
+        "problems": ix.problems(csv_path),
+    }
 
 
 def sorted_rows(folder: str | Path) -> tuple[bytes, dict]:
     """The header and the valid rows of the complete tasks of ``folder/episodes.csv`` in
     (episode, variant, start_index) order, as CSV bytes (each row's line as in the file), and
     what was read: {"rows", "tasks", "incomplete_rows", "bad_lines", "torn_bytes",
-    "problems"}. Raises ApfMjError where there is no episodes.csv with a header."""
-    from ..report import ALL_OUTCOMES
-
-    folder = Path(folder)
-    csv_path = folder / CSV_NAME
-    if not folder.is_dir():
-        raise ApfMjError(f"{folder}: expected a sweep's results folder")
-    if not csv_path.exists():
-        raise ApfMjError(f"{csv_path}: no such file (run apf-mj sweep --out {folder} first)")
-    s = scan(csv_path, labels=_labels(folder), outcomes=ALL_OUTCOMES)
-    if s.header is None:
-        raise ApfMjError(f"{csv_path}: no header line (an empty or damaged file)")
-    if not {"episode", "variant", "start_index"} <= set(s.header):
-        raise ApfMjError(f"{csv_path}: not a sweep's episodes.csv (no episode/variant columns)")
-    complete = s.complete()
-    keyed = []
-    incomplete = 0
-    for row, line in zip(s.rows, s.row_lines):
-        e, v, k = int(row["episode"]), int(row["variant"]), int(row["start_index"])
-        if (e, v) in complete:
-            keyed.append(((e, v, k), line))
-        else:
-            incomplete += 1
-    keyed.sort(key=lambda kv: kv[0])
-    data = _line(s.header).encode() + b"".join(line for _, line in keyed)
-    info = {
-        "rows": len(keyed),
-        "tasks": len(complete),
-        "incomplete_rows": incomplete,
-        "bad_lines": len(s.bad),
-        "torn_bytes": len(s.torn),
-        "problems": s.problems(csv_path),
-    }
-    return data, info
+    "problems"}. Raises ApfMjError where there is no episodes.csv with a header, no
+    sweep.json, or a header without the provenance columns (:func:`~.results.read_folder`)."""
+    parts: list[bytes] = []
+    info = _write_sorted(Path(folder), lambda chunks: parts.extend(chunks))
+    return b"".join(parts), info
 
 
 def export_sorted(folder: str | Path, out: str | Path | None = None) -> dict:
     """Write the rows of the results folder ``folder`` sorted by (episode, variant,
     start_index) to ``out`` (default ``folder/episodes_sorted.csv``), atomically; never
-    modifies ``episodes.csv``.
+    modifies ``episodes.csv``; memory stays bounded whatever the number of rows.
 
     Only the valid rows of complete tasks are written (a task cut short by a kill, bad lines
     and a torn tail are left out and counted; a resume would run or repair them). A sweep set's
     folder (:mod:`.sets`) exports each part to ``folder/<part>/episodes_sorted.csv`` (``out``
-    must then be None). Returns {"csv", "rows", "tasks", "incomplete_rows", "bad_lines",
-    "torn_bytes", "problems"}, or for a set {"parts": {name: that}}.
+    must then be None). ``out`` must not be a link, a folder or a special file
+    (:func:`~apf_mj.outputs.check_output`). Returns {"csv", "rows", "tasks",
+    "incomplete_rows", "bad_lines", "torn_bytes", "problems"}, or for a set {"parts": {name:
+    that}}.
     """
-    from .sets import set_parts
+    from .sets import part_folder, set_parts
 
-    folder = Path(folder)
+    folder = resolve_folder(folder, "results folder")
     parts = set_parts(folder) if folder.is_dir() else None
     if parts is not None:
         if out is not None:
@@ -110,24 +98,26 @@ def export_sorted(folder: str | Path, out: str | Path | None = None) -> dict:
             )
         return {
             "parts": {
-                p["name"]: export_sorted(folder / p["name"])
+                p["name"]: export_sorted(part_folder(folder, p["name"]))
                 for p in parts
-                if (folder / p["name"] / CSV_NAME).exists()
+                if os.path.lexists(part_folder(folder, p["name"]) / CSV_NAME)
             }
         }
+    if not folder.is_dir():
+        raise ApfMjError(f"{folder}: expected a sweep's results folder (no such folder)")
     target = Path(out) if out is not None else folder / SORTED_NAME
     own = {folder / n for n in (CSV_NAME, META_NAME, LOCK_NAME, REJECTED_NAME)}
-    if target.is_dir():
+    if target.is_dir() and not target.is_symlink():
         raise ApfMjError(f"--out {target}: expected a file name, it is a folder")
     if any(target.resolve() == p.resolve() for p in own):
         raise ApfMjError(
             f"--out {target}: that is the results folder's own {target.name}; the export "
             f"never modifies it (default: {folder / SORTED_NAME})"
         )
-    data, info = sorted_rows(folder)
+    check_output(target)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        write_atomic(target, data)
+        info = _write_sorted(folder, lambda chunks: write_atomic(target, chunks=chunks))
     except OSError as exc:
         raise ApfMjError(f"cannot write {target}: {exc.strerror or exc}") from None
     return {"csv": str(target), **info}
@@ -161,7 +151,8 @@ def read_episodes(path: str | Path, library: str = "pandas"):
         data, _ = sorted_rows(p)
     else:
         try:
-            data = p.read_bytes()
+            with open_read(p) as fh:
+                data = fh.read()
         except OSError as exc:
             raise ApfMjError(f"cannot read {p}: {exc.strerror or exc}") from None
     first = data.split(b"\n", 1)[0].decode(errors="replace")

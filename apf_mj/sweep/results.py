@@ -10,10 +10,22 @@ holds the rules that make it so, in one place:
 - **Whole tasks.** Task (problem ``episode``, ``variant``) writes all its rows (one per start
   configuration) in one ``write``; each row carries ``task_rows``, the number of rows of its
   task, so a task cut short is seen as incomplete and run again.
-- **Checked lines.** :func:`scan` parses every line on its own and rejects what is not a row of
-  this sweep (garbage, binary, a short row, a wrong key or label, a duplicate), naming the line.
-  A resume moves rejected lines to ``rejected.txt`` and rewrites ``episodes.csv`` atomically
-  (a new file, ``fsync``, ``os.replace``) before it appends anything.
+- **Checked lines.** :func:`index` parses every line on its own and rejects what is not a row of
+  this sweep (garbage, binary, a short row, a wrong key or label, a cell that is no value of its
+  column's type, a duplicate), naming the line. A resume moves rejected lines to
+  ``rejected.txt`` and rewrites ``episodes.csv`` atomically (a new file, ``fsync``,
+  ``os.replace``) before it appends anything.
+- **Rows of this sweep only.** Every row carries its sweep's name, fingerprint and the apf-mj
+  version (:data:`~.rows.PROVENANCE_COLUMNS`); ``sweep.json`` records them (``provenance``). A
+  row whose cells differ (copied in from another sweep's folder) is a bad line for ``report``,
+  ``export`` and a resume alike; a folder whose header lacks those columns (an older apf-mj) is
+  refused with one line.
+- **Bounded memory.** Reading never holds the rows: :class:`Index` keeps a few int64 per row
+  (where its line is, its key), so a resume, ``export`` and ``report`` of a million-row folder
+  stay within a few hundred MB.
+- **No link followed.** Every file of the folder is opened with ``O_NOFOLLOW`` and replaced by
+  rename (:mod:`apf_mj.outputs`): a symbolic link planted in the folder is refused, never
+  written through.
 - **The same sweep.** ``sweep.json`` records the sweep's *definition* (every input that defines
   its rows: the sweep file's content but for ``episodes``, the base scenario's content, the
   variants, the columns, the package version) and its SHA-256 fingerprint. A resume with another
@@ -33,20 +45,30 @@ import json
 import math
 import os
 import time
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..errors import ApfMjError
+from ..outputs import check_output, open_append, open_read, resolve_folder, write_atomic
 
 __all__ = [
     "FORMAT",
     "KEY_COLUMNS",
+    "Index",
     "ResultsFolder",
     "Scan",
+    "TaskSet",
     "clean_cell",
     "fingerprint",
     "format_rows",
+    "index",
+    "provenance",
+    "read_folder",
+    "read_meta",
     "read_rows",
     "scan",
 ]
@@ -98,13 +120,336 @@ def fingerprint(definition: dict) -> str:
 
 # ---------------------------------------------------------------------------------------------
 # Reading
+#: Bad lines whose reasons are kept word for word; past them a reason is its kind alone, so a
+#: scan's memory stays bounded when a whole file of another sweep's rows is bad.
+_MAX_REASONS = 1000
+_BOM = b"\xef\xbb\xbf"
+_EMPTY = np.zeros(0, np.int64)
+
+
+@dataclass
+class Index:
+    """Where the valid rows of an ``episodes.csv`` are, without holding them (:func:`index`):
+    a few dozen bytes per row, whatever the file's size.
+
+    Attributes:
+        path: the file read.
+        header: the column names of line 1 (None for an empty file or a bad header).
+        header_ok: whether line 1 is written as this module writes a header (no BOM, no
+            ``\\r``); a repair rewrites it otherwise.
+        line, offset, length: per valid row (file order, duplicates removed), its line number,
+            the byte offset of its line and the line's length (its line break included).
+        crlf: per valid row, whether its line ends in ``\\r\\n`` (read as ``\\n``).
+        episode, variant, start, task_rows: the valid rows' keys (int64 arrays).
+        bad: (line number, why, offset, length) of every rejected line, in line order.
+        torn: (offset, length) of the bytes after the last line break (length 0: none).
+        errors: (row, reason) of every valid ``error`` row (row: an index into the arrays).
+        kept: per line that passed the line checks, in order, whether it is a valid row (not a
+            second row for a key); aligns what ``collect`` saw with the arrays.
+    """
+
+    path: Path
+    header: list[str] | None = None
+    header_ok: bool = True
+    line: np.ndarray = field(default_factory=lambda: _EMPTY)
+    offset: np.ndarray = field(default_factory=lambda: _EMPTY)
+    length: np.ndarray = field(default_factory=lambda: _EMPTY)
+    crlf: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    episode: np.ndarray = field(default_factory=lambda: _EMPTY)
+    variant: np.ndarray = field(default_factory=lambda: _EMPTY)
+    start: np.ndarray = field(default_factory=lambda: _EMPTY)
+    task_rows: np.ndarray = field(default_factory=lambda: _EMPTY)
+    bad: list[tuple[int, str, int, int]] = field(default_factory=list)
+    torn: tuple[int, int] = (0, 0)
+    errors: list[tuple[int, str]] = field(default_factory=list)
+    kept: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+
+    def __len__(self) -> int:
+        return len(self.line)
+
+    def complete_mask(self) -> np.ndarray:
+        """Per valid row, whether every row of its task (episode, variant) is there: its rows
+        all say the same ``task_rows`` k and there are k of them (their start indices are
+        distinct and < k, so they are 0..k-1)."""
+        n = len(self)
+        if n == 0:
+            return np.zeros(0, bool)
+        order = np.lexsort((self.variant, self.episode))
+        e, v, k = self.episode[order], self.variant[order], self.task_rows[order]
+        new = np.ones(n, bool)
+        new[1:] = (e[1:] != e[:-1]) | (v[1:] != v[:-1])
+        group = np.cumsum(new) - 1
+        count = np.bincount(group)
+        kmin = np.full(len(count), np.iinfo(np.int64).max)
+        kmax = np.zeros(len(count), np.int64)
+        np.minimum.at(kmin, group, k)
+        np.maximum.at(kmax, group, k)
+        ok = (kmin == kmax) & (kmax == count)
+        out = np.empty(n, bool)
+        out[order] = ok[group]
+        return out
+
+    def tasks(self) -> dict[tuple[int, int], bool]:
+        """{(episode, variant): every row there} for each task with rows."""
+        ok = self.complete_mask()
+        return {(int(e), int(v)): bool(c) for e, v, c in zip(self.episode, self.variant, ok)}
+
+    def lines(self, fh, rows: np.ndarray | None = None, chunk: int = 1 << 20):
+        """The lines of the valid rows ``rows`` (indices into the arrays; all, in file order,
+        by default) read from ``fh``, the open file :attr:`path`, each ending in ``\\n``; as
+        byte strings of about ``chunk`` bytes."""
+        idx = np.arange(len(self)) if rows is None else rows
+        out: list[bytes] = []
+        size = 0
+        for i in idx:
+            fh.seek(int(self.offset[i]))
+            b = fh.read(int(self.length[i]))
+            if self.crlf[i]:
+                b = b[:-2] + b"\n"
+            out.append(b)
+            size += len(b)
+            if size >= chunk:
+                yield b"".join(out)
+                out, size = [], 0
+        if out:
+            yield b"".join(out)
+
+    def bad_lines(self, fh):
+        """(line number, why, the line's bytes) of every bad line, read from ``fh``."""
+        for n, why, off, length in self.bad:
+            fh.seek(off)
+            yield n, why, fh.read(length).removesuffix(b"\n").removesuffix(b"\r")
+
+    def torn_bytes(self, fh) -> bytes:
+        fh.seek(self.torn[0])
+        return fh.read(self.torn[1])
+
+    def problems(self, shown: str | Path | None = None) -> list[str]:
+        """One line per problem found, for a warning (empty when the file is clean)."""
+        path = self.path if shown is None else shown
+        out = []
+        if self.bad:
+            with open_read(self.path) as fh:
+                for n, why, off, _length in self.bad[:20]:
+                    fh.seek(off)
+                    raw = fh.read(min(_length, 60)).rstrip(b"\r\n")
+                    out.append(f"{path}:{n}: {why}: {raw.decode(errors='replace')!r}")
+        if len(self.bad) > 20:
+            out.append(f"{path}: ... and {len(self.bad) - 20} more bad lines")
+        if self.torn[1]:
+            out.append(f"{path}: {self.torn[1]} bytes of a torn last line (a write cut short)")
+        ok = self.complete_mask()
+        if not ok.all():
+            tasks = sorted({(int(e), int(v)) for e, v in zip(self.episode[~ok], self.variant[~ok])})
+            out.append(
+                f"{path}: {len(tasks)} task(s) with missing rows (episode, variant): "
+                f"{tasks[:10]}{' ...' if len(tasks) > 10 else ''}"
+            )
+        return out
+
+
+def _int(text: str, low: int = 0) -> int | None:
+    if not (text.isascii() and text.isdigit()) or len(text) > 18:
+        return None
+    v = int(text)
+    return v if v >= low else None
+
+
+def _cell_fault(cell: str, kind: str) -> str | None:
+    """Why ``cell`` is no value of its column's type (None: it is one, or empty)."""
+    if cell == "":
+        return None
+    if kind == "float":
+        try:
+            return None if math.isfinite(float(cell)) else "a finite number"
+        except ValueError:
+            return "a number"
+    if kind == "int":
+        body = cell[1:] if cell[:1] == "-" else cell
+        ok = body.isascii() and body.isdigit() and len(body) <= 18
+        return None if ok else "a whole number"
+    return None if cell in ("true", "false") else "true or false"
+
+
+class _Checker:
+    """The checks of one line of :func:`index`."""
+
+    def __init__(self, header, labels, outcomes, expect):
+        from .rows import column_type
+
+        self.width = len(header)
+        self.idx = {k: header.index(k) for k in (*KEY_COLUMNS, "outcome") if k in header}
+        self.labels = labels
+        self.outcomes = outcomes
+        self.expect = [(header.index(k), k, v) for k, v in (expect or {}).items() if k in header]
+        self.typed = [
+            (i, c, t)
+            for i, c in enumerate(header)
+            if c not in KEY_COLUMNS and (t := column_type(c)) in ("int", "float", "bool")
+        ]
+
+    def __call__(self, cells: list[str]):
+        """(why, (episode, variant, start_index, task_rows)); why is None for a valid row."""
+        if len(cells) != self.width:
+            return f"{len(cells)} fields, the header has {self.width}", None
+        idx = self.idx
+        if "episode" not in idx or "variant" not in idx or "start_index" not in idx:
+            return "the header lacks the key columns", None
+        e, v, s = (_int(cells[idx[k]]) for k in ("episode", "variant", "start_index"))
+        if e is None or v is None or s is None:
+            return "episode, variant and start_index must be whole numbers >= 0", None
+        k = _int(cells[idx["task_rows"]], 1) if "task_rows" in idx else 1
+        if k is None or s >= k:
+            return "task_rows must be a whole number > start_index", None
+        labels = self.labels
+        if labels is not None:
+            if v >= len(labels):
+                return f"variant {v} does not exist (the sweep has {len(labels)})", None
+            if "variant_label" in idx and cells[idx["variant_label"]] != labels[v]:
+                return f"variant_label is not variant {v}'s ({labels[v]!r})", None
+        if self.outcomes is not None and "outcome" in idx:
+            if cells[idx["outcome"]] not in self.outcomes:
+                return f"unknown outcome {cells[idx['outcome']][:40]!r}", None
+        for i, col, want in self.expect:
+            if cells[i] != want:
+                got = cells[i][:40]
+                return f"a row of another sweep ({col} {got!r}, the folder's is {want!r})", None
+        for i, col, kind in self.typed:
+            fault = _cell_fault(cells[i], kind)
+            if fault is not None:
+                return f"{col} must be {fault}, it is {cells[i][:40]!r}", None
+        return None, (e, v, s, k)
+
+
+def _header(raw: bytes) -> tuple[list[str] | None, str]:
+    """The column names of a header line, or (None, why)."""
+    try:
+        names = next(csv.reader([raw.decode()], strict=True))
+    except (UnicodeDecodeError, csv.Error, StopIteration):
+        return None, "the header is not a CSV line"
+    if len(set(names)) < len(names):
+        dup = sorted({c for c in names if names.count(c) > 1})
+        return None, f"the header repeats the column(s) {dup[:5]}"
+    return names, ""
+
+
+_FIELDS = ("line", "offset", "length", "e", "v", "s", "k")
+
+
+def index(
+    path: str | Path,
+    columns: list[str] | None = None,
+    labels: list[str] | None = None,
+    outcomes: tuple[str, ...] | None = None,
+    expect: dict[str, str] | None = None,
+    collect=None,
+) -> Index:
+    """Read ``path`` line by line, in bytes, check every line and note where the valid rows
+    are (:class:`Index`).
+
+    ``columns``: the expected header (None: take the file's; another header: no row is read);
+    ``labels``: the variants' labels (a row's ``variant`` must index them and its
+    ``variant_label`` match); ``outcomes``: the allowed ``outcome`` values; ``expect``:
+    {column: value} that every row must hold (the folder's provenance, so that a row of
+    another sweep is a bad line); ``collect(cells)``: called with the cells of every line that
+    passes the line checks, in order (:attr:`Index.kept` says which of them stay once later
+    duplicates are known).
+
+    A line is rejected when it is not UTF-8 text, not one CSV record, has another number of
+    fields than the header, bad keys, an unknown outcome, another sweep's provenance, a typed
+    cell that is no value of its type (:func:`~.rows.column_type`), or repeats the key of an
+    earlier row. A ``\\r\\n`` line end is read as ``\\n`` and a UTF-8 BOM before the header
+    as nothing; a header that repeats a column is bad (no row is read). The file must be a
+    regular file, not a link (:func:`~apf_mj.outputs.open_read`).
+    """
+    out = Index(path=Path(path))
+    try:
+        fh = open_read(path)
+    except FileNotFoundError:
+        return out
+    except OSError as exc:
+        raise ApfMjError(f"cannot read {path}: {exc.strerror or exc}") from None
+    cols = {k: array("q") for k in _FIELDS}
+    crlf = bytearray()
+    errors: list[tuple[int, str]] = []
+    with fh:
+        first = fh.readline()
+        if not first.endswith(b"\n"):
+            out.torn = (0, len(first))
+            return out
+        head = first[:-1]
+        out.header_ok = not (head.endswith(b"\r") or head.startswith(_BOM))
+        head = head.removesuffix(b"\r").removeprefix(_BOM)  # apf-mj 0.1 wrote \r\n
+        header, why = _header(head)
+        out.header = header
+        if header is None:
+            out.bad.append((1, why, 0, len(first)))
+            return out
+        if columns is not None and header != columns:
+            return out  # the caller compares headers; rows of another layout are not read
+        check = _Checker(header, labels, outcomes, expect)
+        at_outcome = check.idx.get("outcome")
+        at_reason = header.index("reason") if "reason" in header else None
+        offset, n = len(first), 1
+        add = [cols[k].append for k in _FIELDS]
+        for raw in fh:
+            n += 1
+            if not raw.endswith(b"\n"):
+                out.torn = (offset, len(raw))
+                break
+            body = raw[:-1]
+            cr = body.endswith(b"\r")
+            try:
+                cells = next(csv.reader([(body[:-1] if cr else body).decode()], strict=True), [])
+                why, key = check(cells)
+            except UnicodeDecodeError:
+                why, key = "not UTF-8 text", None
+            except csv.Error as exc:
+                why, key = f"not a CSV record ({exc})", None
+            if why is not None:
+                if len(out.bad) >= _MAX_REASONS:
+                    why = why.split(" (")[0].split(", it is")[0]
+                out.bad.append((n, why, offset, len(raw)))
+            else:
+                for f, x in zip(add, (n, offset, len(raw), *key)):
+                    f(x)
+                crlf.append(cr)
+                if at_outcome is not None and cells[at_outcome] == "error":
+                    reason = cells[at_reason] if at_reason is not None else ""
+                    errors.append((len(crlf) - 1, reason[:200]))
+                if collect is not None:
+                    collect(cells)
+            offset += len(raw)
+    a = {k: np.frombuffer(cols[k], np.int64) if len(cols[k]) else _EMPTY for k in _FIELDS}
+    keep = np.ones(len(a["line"]), bool)
+    if len(keep) > 1:  # a second row for a key is bad: the first one in the file stays
+        order = np.lexsort((a["line"], a["s"], a["v"], a["e"]))
+        e, v, s = a["e"][order], a["v"][order], a["s"][order]
+        keep[order[1:]] = ~((e[1:] == e[:-1]) & (v[1:] == v[:-1]) & (s[1:] == s[:-1]))
+    if not keep.all():
+        for i in np.flatnonzero(~keep):
+            key = (int(a["e"][i]), int(a["v"][i]), int(a["s"][i]))
+            why = f"a second row for (episode, variant, start_index) = {key}"
+            out.bad.append((int(a["line"][i]), why, int(a["offset"][i]), int(a["length"][i])))
+        out.bad.sort(key=lambda b: b[0])
+    position = np.cumsum(keep) - 1  # a line's index among the kept rows
+    out.errors = [(int(position[i]), r) for i, r in errors if keep[i]]
+    out.line, out.offset, out.length = a["line"][keep], a["offset"][keep], a["length"][keep]
+    out.episode, out.variant = a["e"][keep], a["v"][keep]
+    out.start, out.task_rows = a["s"][keep], a["k"][keep]
+    out.crlf = np.frombuffer(bytes(crlf), bool)[keep] if len(crlf) else np.zeros(0, bool)
+    out.kept = keep
+    return out
+
+
 @dataclass
 class Scan:
-    """What :func:`scan` found in an ``episodes.csv``.
+    """The rows of a (small) ``episodes.csv`` in memory, as :func:`scan` read them.
 
     Attributes:
         header: the column names of line 1 (None for an empty file).
         rows: the valid rows in file order, at most one per (episode, variant, start_index).
+        row_lines: the line of each row (``\\n``-ended).
         bad: (line number, why, the line's bytes) of every rejected line.
         torn: the bytes after the last line break (a write cut short), b"" when none.
         tasks: for every (episode, variant) with rows, whether all of its rows are there.
@@ -112,10 +457,11 @@ class Scan:
 
     header: list[str] | None = None
     rows: list[dict] = field(default_factory=list)
-    row_lines: list[bytes] = field(default_factory=list)  # the raw line of each row
+    row_lines: list[bytes] = field(default_factory=list)
     bad: list[tuple[int, str, bytes]] = field(default_factory=list)
     torn: bytes = b""
     tasks: dict[tuple[int, int], bool] = field(default_factory=dict)
+    index: Index | None = None
 
     def complete(self) -> set[tuple[int, int]]:
         """The (episode, variant) tasks with every row present."""
@@ -123,28 +469,7 @@ class Scan:
 
     def problems(self, path: str | Path) -> list[str]:
         """One line per problem found, for a warning (empty when the file is clean)."""
-        out = [
-            f"{path}:{n}: {why}: {raw[:60].decode(errors='replace')!r}"
-            for n, why, raw in self.bad[:20]
-        ]
-        if len(self.bad) > 20:
-            out.append(f"{path}: ... and {len(self.bad) - 20} more bad lines")
-        if self.torn:
-            out.append(f"{path}: {len(self.torn)} bytes of a torn last line (a write cut short)")
-        incomplete = sorted(t for t, ok in self.tasks.items() if not ok)
-        if incomplete:
-            out.append(
-                f"{path}: {len(incomplete)} task(s) with missing rows (episode, variant): "
-                f"{incomplete[:10]}{' ...' if len(incomplete) > 10 else ''}"
-            )
-        return out
-
-
-def _int(text: str, low: int = 0) -> int | None:
-    if not (text.isascii() and text.isdigit()):
-        return None
-    v = int(text)
-    return v if v >= low else None
+        return [] if self.index is None else self.index.problems(path)
 
 
 def scan(
@@ -152,125 +477,135 @@ def scan(
     columns: list[str] | None = None,
     labels: list[str] | None = None,
     outcomes: tuple[str, ...] | None = None,
+    expect: dict[str, str] | None = None,
 ) -> Scan:
-    """Read ``path`` line by line, in bytes, and check every line.
-
-    ``columns``: the expected header (None: take the file's); ``labels``: the variants' labels,
-    so that a row's ``variant`` must index them and its ``variant_label`` match; ``outcomes``:
-    the allowed ``outcome`` values. A line is rejected when it is not UTF-8 text, not one CSV
-    record, has another number of fields than the header, bad keys, an unknown outcome, or
-    repeats the key of an earlier row.
-    """
-    out = Scan()
-    p = Path(path)
-    if not p.exists():
-        return out
-    data = p.read_bytes()
-    end = data.rfind(b"\n") + 1
-    out.torn = data[end:]
-    lines = data[:end].split(b"\n")[:-1]
-    if not lines:
-        return out
-    head = lines[0].removesuffix(b"\r")  # apf-mj 0.1 wrote the header with \r\n
-    try:
-        out.header = next(csv.reader([head.decode()], strict=True))
-    except (UnicodeDecodeError, csv.Error, StopIteration):
-        out.header = None
-        out.bad.append((1, "the header is not a CSV line", head))
-        return out
-    header = out.header
-    if columns is not None and header != columns:
-        return out  # the caller compares headers; rows of another layout are not read
-    idx = {k: header.index(k) for k in KEY_COLUMNS + ("outcome",) if k in header}
-    seen: set[tuple[int, int, int]] = set()
-    by_task: dict[tuple[int, int], list[tuple[int, int]]] = {}
-    for n, raw in enumerate(lines[1:], start=2):
-        why = None
-        try:
-            cells = next(csv.reader([raw.decode()], strict=True), [])
-        except UnicodeDecodeError:
-            cells, why = [], "not UTF-8 text"
-        except csv.Error as exc:
-            cells, why = [], f"not a CSV record ({exc})"
-        if why is None and len(cells) != len(header):
-            why = f"{len(cells)} fields, the header has {len(header)}"
-        if why is None:
-            why, key, task_rows = _check_row(cells, idx, labels, outcomes)
-        if why is None and key in seen:
-            why = f"a second row for (episode, variant, start_index) = {key}"
-        if why is not None:
-            out.bad.append((n, why, raw))
-            continue
-        seen.add(key)
-        out.rows.append(dict(zip(header, cells)))
-        out.row_lines.append(raw + b"\n")
-        by_task.setdefault(key[:2], []).append((key[2], task_rows))
-    for task, entries in by_task.items():
-        counts = {k for _, k in entries}
-        out.tasks[task] = (
-            len(counts) == 1
-            and counts.pop() == len(entries)
-            and {s for s, _ in entries} == set(range(len(entries)))
-        )
+    """:func:`index`, with the valid rows read into memory (dicts of strings): for small
+    files and tests; the report, the export and a resume read through :func:`index`."""
+    cells: list[list[str]] = []
+    ix = index(path, columns, labels, outcomes, expect, collect=cells.append)
+    out = Scan(header=ix.header, index=ix, tasks=ix.tasks())
+    header = ix.header or []
+    out.rows = [dict(zip(header, c)) for c, k in zip(cells, ix.kept) if k]
+    if ix.bad or ix.torn[1] or len(ix):
+        with open_read(path) as fh:
+            out.row_lines = list(ix.lines(fh, chunk=0))
+            out.bad = list(ix.bad_lines(fh))
+            out.torn = ix.torn_bytes(fh) if ix.torn[1] else b""
     return out
 
 
-def _check_row(cells, idx, labels, outcomes):
-    """(why, key, task_rows): why is None for a valid row."""
-    if "episode" not in idx or "variant" not in idx or "start_index" not in idx:
-        return "the header lacks the key columns", None, None
-    e, v, s = (_int(cells[idx[k]]) for k in ("episode", "variant", "start_index"))
-    if e is None or v is None or s is None:
-        return "episode, variant and start_index must be whole numbers >= 0", None, None
-    task_rows = _int(cells[idx["task_rows"]], 1) if "task_rows" in idx else 1
-    if task_rows is None or s >= task_rows:
-        return "task_rows must be a whole number > start_index", None, None
-    if labels is not None:
-        if v >= len(labels):
-            return f"variant {v} does not exist (the sweep has {len(labels)})", None, None
-        if "variant_label" in idx and cells[idx["variant_label"]] != labels[v]:
-            return f"variant_label is not variant {v}'s ({labels[v]!r})", None, None
-    if outcomes is not None and "outcome" in idx and cells[idx["outcome"]] not in outcomes:
-        return f"unknown outcome {cells[idx['outcome']]!r}", None, None
-    return None, (e, v, s), task_rows
+def provenance(meta: dict) -> dict[str, str] | None:
+    """The provenance cells (:data:`~.rows.PROVENANCE_COLUMNS`) that every row of the folder
+    whose ``sweep.json`` is ``meta`` holds: recorded there, or for a folder written before
+    they were recorded, derived from its definition (None where neither can be had)."""
+    recorded = meta.get("provenance")
+    if isinstance(recorded, dict) and all(isinstance(v, str) for v in recorded.values()):
+        return dict(recorded)
+    d = meta.get("definition")
+    if not isinstance(d, dict) or not isinstance(meta.get("name"), str):
+        return None
+    from .rows import FINGERPRINT_DIGITS
+
+    sweep_definition = {k: v for k, v in d.items() if k not in ("format", "columns")}
+    return {
+        "sweep_name": meta["name"],
+        "sweep_fingerprint": fingerprint(sweep_definition)[:FINGERPRINT_DIGITS],
+        "apf_mj_version": str(d.get("apf_mj", "")),
+    }
 
 
-def read_rows(csv_path: str | Path) -> list[dict]:
-    """The valid rows of an ``episodes.csv`` as strings (see :func:`scan`); bad lines and a torn
-    last line are left out."""
-    return scan(csv_path).rows
+def read_meta(folder: str | Path) -> dict | None:
+    """The results folder's ``sweep.json`` (None without one).
+
+    Raises:
+        ApfMjError: it is not a JSON object, is a link or not a regular file.
+    """
+    path = Path(folder) / META_NAME
+    try:
+        with open_read(path) as fh:
+            data = fh.read(_MAX_META + 1)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise ApfMjError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if len(data) > _MAX_META:
+        raise ApfMjError(f"{path}: larger than {_MAX_META >> 20} MiB; not a sweep.json")
+    try:
+        meta = json.loads(data)
+    except (ValueError, RecursionError) as exc:
+        raise ApfMjError(f"{path}: not readable JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise ApfMjError(f"{path}: expected a JSON object")
+    return meta
+
+
+_MAX_META = 64 << 20  # [bytes] a sweep.json is a few kB; anything this large is not one
+
+
+def read_folder(
+    folder: str | Path, *, outcomes: tuple[str, ...] | None = None, collector=None
+) -> tuple[Index, dict]:
+    """Index the rows of a results folder against its ``sweep.json`` (the variants' labels
+    and the provenance every row must have): (the index, sweep.json's content).
+    ``collector(header)``: returns the ``collect`` of :func:`index` for that header.
+
+    Raises:
+        ApfMjError: not a folder; no ``episodes.csv``; no ``sweep.json`` beside rows; a header
+            without the provenance columns (a folder of an older apf-mj).
+    """
+    from .rows import PROVENANCE_COLUMNS
+
+    f = resolve_folder(folder, "results folder")
+    csv_path = f / CSV_NAME
+    if not f.is_dir():
+        raise ApfMjError(f"{f}: expected a sweep's results folder (no such folder)")
+    meta = read_meta(f)
+    head = index(csv_path, columns=[])  # the header alone
+    if head.header is None and not head.bad and not head.torn[1]:
+        if not os.path.lexists(csv_path):
+            raise ApfMjError(f"{csv_path}: no such file (run apf-mj sweep --out {f} first)")
+        raise ApfMjError(f"{csv_path}: no header line (an empty or damaged file)")
+    if head.header is None:
+        why = head.bad[0][1] if head.bad else "no whole header line"
+        raise ApfMjError(f"{csv_path}: {why}")
+    if not {"episode", "variant", "start_index", "outcome"} <= set(head.header):
+        raise ApfMjError(f"{csv_path}: not a sweep's episodes.csv (no episode/variant columns)")
+    if meta is None:
+        raise ApfMjError(
+            f"{csv_path}: no {META_NAME} beside it, so its rows cannot be checked to be one "
+            "sweep's; report a folder that apf-mj sweep wrote"
+        )
+    missing = [c for c in PROVENANCE_COLUMNS if c not in head.header]
+    if missing:
+        raise ApfMjError(
+            f"{csv_path}: no {', '.join(missing)} column(s): written by an older apf-mj, its "
+            "rows cannot be checked to be one sweep's; run the sweep again into a new folder"
+        )
+    labels = meta.get("variants") if isinstance(meta.get("variants"), list) else None
+    expect = provenance(meta)
+    if expect is None:
+        raise ApfMjError(f"{f / META_NAME}: no sweep definition and name to check rows against")
+    collect = None if collector is None else collector(head.header)
+    ix = index(csv_path, labels=labels, outcomes=outcomes, expect=expect, collect=collect)
+    return ix, meta
+
+
+def read_rows(path: str | Path) -> list[dict]:
+    """The valid rows of an ``episodes.csv``, or of a results folder's (checked against its
+    ``sweep.json``), as dicts of strings (see :func:`index`); bad lines and a torn last line
+    are left out. For small folders: the rows are held in memory."""
+    p = Path(path)
+    if isinstance(path, (str, os.PathLike)) and p.is_dir():
+        cells: list[list[str]] = []
+        ix, _ = read_folder(p, collector=lambda header: cells.append)
+        return [dict(zip(ix.header or [], c)) for c, k in zip(cells, ix.kept) if k]
+    if not isinstance(path, (str, os.PathLike)):
+        raise ApfMjError(f"read_rows: expected a path, got {type(path).__name__}")
+    return scan(p).rows
 
 
 # ---------------------------------------------------------------------------------------------
 # Writing
-def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Replace ``path`` by ``data`` all at once: a kill leaves the old file or the new one."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError:
-        tmp.unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
-
-
 def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
     """Dotted keys whose values differ, with the two values where they are short."""
     out = []
@@ -287,12 +622,43 @@ def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
     return out
 
 
+class TaskSet:
+    """The (episode, variant) tasks already done, held as one int each (a million tasks take
+    tens of MB, not hundreds): ``(e, v) in done``, ``len(done)``, iteration."""
+
+    _V = 1 << 24  # variant < MAX_VARIANTS (1000) << this
+
+    def __init__(self, episodes=(), variants=()):
+        self._codes = {int(e) * self._V + int(v) for e, v in zip(episodes, variants)}
+
+    def __contains__(self, task) -> bool:
+        e, v = task
+        return e * self._V + v in self._codes
+
+    def __len__(self) -> int:
+        return len(self._codes)
+
+    def __iter__(self):
+        return ((c // self._V, c % self._V) for c in self._codes)
+
+    def __eq__(self, other) -> bool:
+        return set(self) == set(other)
+
+    def count_below(self, n: int) -> int:
+        """The tasks of problems 0..n-1."""
+        limit = n * self._V
+        return sum(1 for c in self._codes if c < limit)
+
+
 class ResultsFolder:
     """The results folder of one sweep, opened for writing under its lock.
 
-    Use as a context manager: ``with ResultsFolder(out, columns, definition, labels, outcomes)
-    as rf: ...``. Opening checks the folder (same definition, same header), repairs what a
-    kill or a bad write left (see the module docstring) and holds the lock until closed.
+    Use as a context manager: ``with ResultsFolder(out, columns, definition, labels, outcomes,
+    provenance=cells) as rf: ...``. Opening checks the folder (same definition, same header,
+    every row this sweep's), repairs what a kill or a bad write left (see the module
+    docstring) and holds the lock until closed. ``provenance``: the cells
+    (:data:`~.rows.PROVENANCE_COLUMNS`) every row of this sweep holds, recorded in
+    ``sweep.json``; a row with others is a bad line.
     """
 
     def __init__(
@@ -304,6 +670,7 @@ class ResultsFolder:
         outcomes: tuple[str, ...],
         *,
         retry: frozenset[str] | set[str] = frozenset(),
+        provenance: dict[str, str] | None = None,
     ):
         self.folder = Path(folder)
         self.csv_path = self.folder / CSV_NAME
@@ -313,8 +680,9 @@ class ResultsFolder:
         self.fingerprint = fingerprint(definition)
         self.labels = list(labels)
         self.outcomes = outcomes
+        self.provenance = dict(provenance or {})
         self.retry = retry  # reasons (prefixes) of error rows that a resume runs again
-        self.done: set[tuple[int, int]] = set()
+        self.done: TaskSet = TaskSet()
         self.notes: list[str] = []
         self._lock_fd: int | None = None
         self._fd: int | None = None
@@ -334,16 +702,20 @@ class ResultsFolder:
         self.close()
 
     def _open(self) -> None:
-        f = self.folder
-        if f.exists() and not f.is_dir():
-            raise ApfMjError(f"--out {f}: expected a folder, it is a file")
+        f = resolve_folder(self.folder)
         try:
             f.mkdir(parents=True, exist_ok=True)
             self._lock()
         except OSError as exc:
             raise ApfMjError(f"--out {f}: cannot write there ({exc.strerror or exc})") from None
-        old_meta = self._read_meta()
-        has_rows = self.csv_path.exists() and self.csv_path.stat().st_size > 0
+        for name in (CSV_NAME, META_NAME, REJECTED_NAME):
+            if os.path.islink(f / name):
+                check_output(f / name)  # a link is refused, never followed
+        old_meta = read_meta(f)
+        try:
+            has_rows = os.stat(self.csv_path).st_size > 0
+        except FileNotFoundError:
+            has_rows = False
         if has_rows and old_meta is None:
             raise ApfMjError(
                 f"{self.csv_path}: the folder has results but no {META_NAME}, so it cannot be "
@@ -360,11 +732,13 @@ class ResultsFolder:
             "variants": self.labels,
             "definition": self.definition,
         }
+        if self.provenance:
+            meta["provenance"] = self.provenance
         self._meta = meta
         try:
             if not has_rows:
                 write_atomic(self.csv_path, _line(self.columns).encode())
-            self._fd = os.open(self.csv_path, os.O_WRONLY | os.O_APPEND)
+            self._fd = open_append(self.csv_path, create=False)
         except OSError as exc:
             raise ApfMjError(f"cannot write {self.csv_path}: {exc.strerror or exc}") from None
         self._size = os.fstat(self._fd).st_size
@@ -372,36 +746,23 @@ class ResultsFolder:
     def _lock(self) -> None:
         import fcntl
 
-        fd = os.open(self.folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+        fd = open_append(self.folder / LOCK_NAME, read=True)  # never through a link
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
-            holder = os.pread(fd, 64, 0).decode(errors="replace").strip()
+            holder = os.pread(fd, 64, 0)
             os.close(fd)
             if exc.errno in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                shown = holder.decode(errors="replace").strip()
                 raise ApfMjError(
                     f"--out {self.folder}: another sweep is writing to this folder "
-                    f"(process {holder or '?'} holds {self.folder / LOCK_NAME}); wait for it "
+                    f"(process {shown or '?'} holds {self.folder / LOCK_NAME}); wait for it "
                     "or use another --out"
                 ) from None
             raise
         os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
         self._lock_fd = fd
-
-    def _read_meta(self) -> dict | None:
-        if not self.meta_path.exists():
-            return None
-        try:
-            meta = json.loads(self.meta_path.read_text())
-            if not isinstance(meta, dict):
-                raise ValueError("not an object")
-        except (ValueError, UnicodeDecodeError) as exc:
-            raise ApfMjError(
-                f"{self.meta_path}: not readable JSON ({exc}); the folder cannot be checked to "
-                "be this sweep's; use another --out"
-            ) from None
-        return meta
 
     def _check_same_sweep(self, meta: dict) -> None:
         if meta.get("format") != FORMAT or "definition" not in meta:
@@ -424,53 +785,66 @@ class ResultsFolder:
         )
 
     def _recover(self) -> None:
-        s = scan(self.csv_path, self.columns, self.labels, self.outcomes)
-        if s.header is None and not s.bad:  # not one whole line: a header cut short, no rows
-            self._reject(s, [])
+        from .rows import PROVENANCE_COLUMNS
+
+        ix = index(self.csv_path, self.columns, self.labels, self.outcomes, self.provenance)
+        if ix.header is None and not ix.bad:  # not one whole line: a header cut short, no rows
+            self._reject(ix, None)
             write_atomic(self.csv_path, _line(self.columns).encode())
             return
-        if s.header != self.columns:
+        if ix.header != self.columns:
+            missing = [c for c in PROVENANCE_COLUMNS if c not in (ix.header or [])]
+            old = f" (no {', '.join(missing)} column: an older apf-mj wrote it)" if missing else ""
             raise ApfMjError(
-                f"{self.csv_path}: its header does not match this sweep's columns (nothing "
-                "was changed); use another --out or delete the file"
+                f"{self.csv_path}: its header does not match this sweep's columns{old}; nothing "
+                "was changed; use another --out or delete the file"
             )
         retried = {
-            (int(r["episode"]), int(r["variant"]))
-            for r in s.rows
-            if r["outcome"] == "error" and any(r["reason"].startswith(x) for x in self.retry)
+            (int(ix.episode[i]), int(ix.variant[i]))
+            for i, reason in ix.errors
+            if any(reason.startswith(x) for x in self.retry)
         }
-        complete = s.complete() - retried
-        kept = [(int(r["episode"]), int(r["variant"])) in complete for r in s.rows]
-        self.done = complete
-        self.notes += s.problems(self.csv_path)
+        kept = ix.complete_mask()
+        if retried:
+            kept &= ~np.array(
+                [(int(e), int(v)) in retried for e, v in zip(ix.episode, ix.variant)], bool
+            )
+        self.done = TaskSet(ix.episode[kept], ix.variant[kept])
+        self.notes += ix.problems(self.csv_path)
         if retried:
             self.notes.append(f"{self.csv_path}: {len(retried)} error task(s) will run again")
-        if all(kept) and not s.bad and not s.torn:
+        clean = kept.all() and not ix.bad and not ix.torn[1] and ix.header_ok
+        if clean and not ix.crlf.any():
             return  # nothing to repair: the file stays as it is
-        self._reject(s, [line for k, line in zip(kept, s.row_lines) if not k])
-        body = _line(self.columns).encode() + b"".join(
-            line for k, line in zip(kept, s.row_lines) if k
-        )
+        self._reject(ix, np.flatnonzero(~kept))
         try:
-            write_atomic(self.csv_path, body)
+            with open_read(self.csv_path) as fh:
+                body = ix.lines(fh, np.flatnonzero(kept))
+                write_atomic(self.csv_path, _line(self.columns).encode(), chunks=body)
         except OSError as exc:
             raise ApfMjError(f"cannot repair {self.csv_path}: {exc.strerror or exc}") from None
 
-    def _reject(self, s: Scan, dropped: list[bytes]) -> None:
-        """Keep what a repair takes out of episodes.csv, for inspection."""
+    def _reject(self, ix: Index, dropped: np.ndarray | None) -> None:
+        """Keep what a repair takes out of episodes.csv, for inspection (streamed)."""
         stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
-        parts = [f"# {stamp}: lines taken out of {CSV_NAME} by a resume\n".encode()]
-        for n, why, raw in s.bad:
-            parts += [f"# line {n}: {why}:\n".encode(), raw + b"\n"]
-        if s.torn:
-            parts += [b"# a torn last line:\n", s.torn + b"\n"]
-        if dropped:
-            parts += [b"# rows of incomplete or retried tasks (they run again):\n", *dropped]
         try:
-            with open(self.folder / REJECTED_NAME, "ab") as fh:
-                fh.write(b"".join(parts))
+            fd = open_append(self.folder / REJECTED_NAME)
+        except (OSError, ApfMjError) as exc:
+            self.notes.append(f"{self.folder / REJECTED_NAME}: not written ({exc})")
+            return  # the record of garbage is a courtesy; the repair goes on
+        try:
+            with os.fdopen(fd, "ab") as out, open_read(self.csv_path) as fh:
+                out.write(f"# {stamp}: lines taken out of {CSV_NAME} by a resume\n".encode())
+                for n, why, raw in ix.bad_lines(fh):
+                    out.write(f"# line {n}: {why}:\n".encode() + raw + b"\n")
+                if ix.torn[1]:
+                    out.write(b"# a torn last line:\n" + ix.torn_bytes(fh) + b"\n")
+                if dropped is not None and len(dropped):
+                    out.write(b"# rows of incomplete or retried tasks (they run again):\n")
+                    for chunk in ix.lines(fh, dropped):
+                        out.write(chunk)
         except OSError:
-            pass  # the record of garbage is a courtesy; the repair goes on
+            pass
 
     # -- writing -------------------------------------------------------------------------------
     def write_meta(self, episodes: int, extra: dict | None = None) -> None:
@@ -478,7 +852,7 @@ class ResultsFolder:
         count the rows cover (the largest ``--episodes`` so far) and ``extra`` fields."""
         self._meta["episodes"] = max(self._meta["episodes"], episodes)
         self._meta.update(extra or {})
-        data = json.dumps(self._meta, indent=2, default=str).encode()
+        data = json.dumps(self._meta, indent=2, default=str, allow_nan=False).encode()
         try:
             write_atomic(self.meta_path, data)
         except OSError as exc:

@@ -16,7 +16,7 @@ from .backends import Done, process_backend, ray_backend, serial_backend
 from .file import load_sweep
 from .problems import problem
 from .results import CSV_NAME, FORMAT, ResultsFolder
-from .rows import WORKER_DIED, columns, sweep_cells
+from .rows import PROVENANCE_COLUMNS, WORKER_DIED, columns, sweep_cells
 
 __all__ = ["SweepTerminated", "replay", "run_sweep"]
 
@@ -104,7 +104,10 @@ def run_sweep(
     requested = workers
     ray_info: dict = {}
     try:
-        with ResultsFolder(out, cols, definition, labels, ALL_OUTCOMES, retry=retry) as rf:
+        provenance = {k: str(cells[0][k]) for k in PROVENANCE_COLUMNS}
+        with ResultsFolder(
+            out, cols, definition, labels, ALL_OUTCOMES, retry=retry, provenance=provenance
+        ) as rf:
             for note in rf.notes:
                 log.warning(note)
             rf.write_meta(
@@ -118,7 +121,7 @@ def run_sweep(
                 },
             )
             done = rf.done
-            skipped = sum(1 for (i, _v) in done if i < n)
+            skipped = done.count_below(n)
             todo = n * nv - skipped
             tasks = ((i, v) for i in range(n) for v in range(nv) if (i, v) not in done)
             cap = min(workers or os.cpu_count() or 1, max(todo, 1))
@@ -197,12 +200,21 @@ def _bar(total: int, enabled: bool):
 
 
 def replay(path: str | Path, episode: int, variant: int, start_index: int = 0):
-    """Run one row of a sweep again, recorded: (scene, scenario, result, trajectory)."""
+    """Run one row of a sweep again, recorded: (scene, scenario, result, trajectory).
+
+    Raises:
+        ApfMjIndexError: a negative ``episode``, a ``variant`` or ``start_index`` the sweep
+            has not.
+    """
+    from ..checks import check_index
     from ..episode import run_episode
     from ..ik import ik_all
     from ..scene import build_scene
 
     sweep = load_sweep(path)
+    # any problem index draws a problem (a folder may hold more episodes than the file now)
+    episode = check_index(episode, None, "episode", "problems")
+    variant = check_index(variant, len(sweep.variants), "variant", "variants of the sweep")
     sc, _ = problem(sweep, episode)
     sc = replace(sc, planner=replace(sc.planner, **sweep.variants[variant]))
     starts = (
@@ -210,6 +222,7 @@ def replay(path: str | Path, episode: int, variant: int, start_index: int = 0):
         if sc.start.pose is None  # joint angles: q or q_list
         else ik_all(sc.start.pose.matrix(), sc.robot_description)
     )
+    start_index = check_index(start_index, len(starts), "start_index", "starts of the episode")
     scene = build_scene(sc)
     result, traj = run_episode(
         sc, starts[start_index], start_index=start_index, mode=sweep.mode, scene=scene, record=True

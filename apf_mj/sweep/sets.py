@@ -22,13 +22,53 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ApfMjError
+from ..outputs import open_read, resolve_folder, write_atomic
 from ..scenario import Reader, read_toml, resolve_path
 
-__all__ = ["SET_FILE", "SweepSet", "is_sweep_set", "load_sweep_set"]
+__all__ = [
+    "SET_FILE",
+    "SweepSet",
+    "is_sweep_set",
+    "load_sweep_set",
+    "part_folder",
+    "part_name_fault",
+]
 
 #: The file a set's results folder names its parts in.
 SET_FILE = "sweep_set.json"
 MAX_PARTS = 100
+
+
+def part_name_fault(name: object) -> str | None:
+    """Why ``name`` cannot name a part's results folder (None: it can). A part's folder is
+    ``OUT/<name>``, so the name must be a plain file name: not empty, not ``.`` or ``..``, no
+    ``/``, ``\\`` or NUL, not starting with ``-``, at most 100 characters."""
+    if not isinstance(name, str) or not name.strip():
+        return "a non-empty string"
+    if name in (".", "..") or any(c in name for c in "/\\\0") or name.startswith("-"):
+        return "a plain file name (no '/', '\\', NUL, leading '-', and not '.' or '..')"
+    if len(name) > 100 or any(ord(c) < 32 for c in name):
+        return "a plain file name of at most 100 printable characters"
+    return None
+
+
+def part_folder(out: str | Path, name: str) -> Path:
+    """The results folder ``out/name`` of a set's part, checked: ``name`` a plain file name
+    (:func:`part_name_fault`) and ``out/name`` not a symbolic link.
+
+    Raises:
+        ApfMjError: one line naming the set's record and the part.
+    """
+    fault = part_name_fault(name)
+    if fault is not None:
+        raise ApfMjError(f"{Path(out) / SET_FILE}: part name {name!r}: expected {fault}")
+    folder = Path(out) / name
+    if folder.is_symlink():
+        raise ApfMjError(
+            f"{folder}: a set's part folder is a symbolic link; apf-mj never follows links "
+            "inside a results folder"
+        )
+    return folder
 
 
 @dataclass(frozen=True)
@@ -74,6 +114,12 @@ def load_sweep_set(path: str | Path) -> SweepSet:
             sweep = load_sweep(part_path)
         except ApfMjError as exc:
             raise ApfMjError(f"{p}: parts[{i}] ({part}): {exc}") from None
+        fault = part_name_fault(sweep.name)
+        if fault is not None:
+            raise ApfMjError(
+                f"{p}: parts[{i}] ({part}): its name {sweep.name!r} names the part's results "
+                f"folder OUT/<name>: expected {fault}"
+            )
         if sweep.name in names:
             r.fail(f"parts[{i}]", "sweeps with different names (they name the folders)", part)
         names.add(sweep.name)
@@ -91,19 +137,19 @@ def run_sweep_set(path, out, **kw) -> dict:
     from .run import run_sweep
 
     sweep_set = load_sweep_set(path)
-    out = Path(out)
+    out = resolve_folder(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
         parts = [{"name": load_sweep(part).name, "path": part} for part in sweep_set.parts]
         record = {"name": sweep_set.name, "path": sweep_set.path, "parts": parts}
-        (out / SET_FILE).write_text(json.dumps(record, indent=2))
+        write_atomic(out / SET_FILE, json.dumps(record, indent=2))
     except OSError as exc:
         raise ApfMjError(f"cannot write {out}: {exc.strerror or exc}") from None
     total: dict = {"tasks": 0, "new_rows": 0, "skipped": 0, "wall_time": 0.0, "workers": 0}
     notes: list[str] = []
     csvs: list[str] = []
     for part in parts:
-        info = run_sweep(part["path"], out / part["name"], **kw)
+        info = run_sweep(part["path"], part_folder(out, part["name"]), **kw)
         for key in ("tasks", "new_rows", "skipped", "wall_time"):
             total[key] += info[key]
         total["workers"] = max(total["workers"], info["workers"])
@@ -116,13 +162,30 @@ def set_parts(out) -> list[dict] | None:
     """The parts ({"name", "path"}) a set's results folder ``out`` records, or None when it is
     not a set's folder."""
     f = Path(out) / SET_FILE
-    if not f.exists():
-        return None
     try:
-        record = json.loads(f.read_text())
+        with open_read(f) as fh:
+            data = fh.read(_MAX_RECORD + 1)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise ApfMjError(f"cannot read {f}: {exc.strerror or exc}") from None
+    try:
+        if len(data) > _MAX_RECORD:
+            raise ValueError(f"larger than {_MAX_RECORD >> 20} MiB")
+        record = json.loads(data)
         parts = record["parts"]
-        if not all(isinstance(p, dict) and isinstance(p.get("name"), str) for p in parts):
-            raise ValueError("parts")
-    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+        if not isinstance(parts, list) or not all(
+            isinstance(p, dict) and isinstance(p.get("name"), str) for p in parts
+        ):
+            raise ValueError("parts: expected a list of {name, path}")
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError, RecursionError) as exc:
         raise ApfMjError(f"{f}: not a sweep set's record ({exc})") from None
+    names = [p["name"] for p in parts]
+    for name in names:
+        part_folder(out, name)  # a plain file name, not a link: raises otherwise
+    if len(set(names)) < len(names):
+        raise ApfMjError(f"{f}: two parts have the same name")
     return parts
+
+
+_MAX_RECORD = 16 << 20  # [bytes] a set's record is a few hundred bytes
