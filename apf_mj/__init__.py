@@ -27,7 +27,9 @@ Sweeps and reports
     variant).
 Robots and errors
     :data:`ROBOTS`, :func:`get_robot`, :class:`Robot`; :class:`ApfMjError` (every error raised on
-    purpose), :class:`ScenarioError` (a file, a key, what was expected).
+    purpose), :class:`ScenarioError` (a file, a key, what was expected); a bad value given in
+    code raises :class:`ApfMjValueError` (a ValueError), :class:`ApfMjTypeError` (a TypeError)
+    or :class:`ApfMjIndexError` (a ValueError and an IndexError).
 
 Example::
 
@@ -101,6 +103,9 @@ _EXPORTS = {
     "get_robot": "robots",
     "Robot": "robots",
     "ApfMjError": "errors",
+    "ApfMjIndexError": "errors",
+    "ApfMjTypeError": "errors",
+    "ApfMjValueError": "errors",
     "ScenarioError": "errors",
     "Servo": "servo",
     "Pose": "pose",
@@ -112,6 +117,9 @@ _EXPORTS = {
 # (spelled out for linters and editors; tests/test_cli.py checks it against _EXPORTS)
 __all__ = [
     "ApfMjError",
+    "ApfMjIndexError",
+    "ApfMjTypeError",
+    "ApfMjValueError",
     "EpisodeResult",
     "EpisodeRun",
     "Motion",
@@ -151,7 +159,7 @@ __all__ = [
 
 if _TYPE_CHECKING:  # what type checkers and editors see; at run time __getattr__ loads them
     from .episode import EpisodeResult, Trajectory, run_episode
-    from .errors import ApfMjError, ScenarioError
+    from .errors import ApfMjError, ApfMjIndexError, ApfMjTypeError, ApfMjValueError, ScenarioError
     from .motion import Motion
     from .paths import Path3
     from .pose import Pose
@@ -192,16 +200,23 @@ def with_settings(scenario: Scenario, overrides: dict[str, _Any]) -> Scenario:
     :class:`SimulationSettings`); anything else (obstacles, start, goal) is a change of the file:
     ``load_scenario(path, overrides)``.
 
+    ``scenario`` may also be a scenario file or shipped name (loaded first); numpy scalars are
+    taken as Python's numbers (``np.int64(500)`` for ``planner.max_steps``).
+
     Raises:
         ScenarioError: an unknown key, a bad value, or an episode over its budget.
+        ApfMjTypeError: ``scenario`` is not a Scenario (nor a file), ``overrides`` not a dict.
     """
     from dataclasses import fields, replace
 
+    from .checks import as_scenario
+    from .checks import overrides as check_overrides
     from .errors import ScenarioError
     from .settings import episode_budget_fault, motion_budget_fault
 
+    scenario = as_scenario(scenario)
     changes: dict[str, dict[str, _Any]] = {"planner": {}, "simulation": {}}
-    for key, value in overrides.items():
+    for key, value in check_overrides(overrides).items():
         table, _, name = key.partition(".")
         if table not in changes or not name:
             raise ScenarioError(

@@ -39,7 +39,8 @@ import math
 
 import numpy as np
 
-from .errors import ApfMjError
+from .checks import as_scenario, check_index, check_number, check_vector, fail
+from .errors import ApfMjError, ApfMjTypeError, ApfMjValueError
 
 __all__ = ["APFPolicy", "ApfTask", "load"]
 
@@ -58,8 +59,9 @@ from .kinematics import Kinematics
 from .motion import Motion
 from .planners import make_planner
 from .rotations import quat_angle
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario
 from .scene import build_scene
+from .settings import MAX_SIM_TIME
 
 
 class ApfTask(suite_base.Task):
@@ -83,20 +85,25 @@ class ApfTask(suite_base.Task):
         collision_penalty: float | None = None,
     ):
         super().__init__(random=random)
+        if not isinstance(scenario, Scenario):
+            fail("scenario", "a Scenario (apf_mj.load_scenario)", scenario, ApfMjTypeError)
         self.scenario = scenario
-        self.start_index = start_index
-        self.scene = build_scene(scenario)
-        self.motion = Motion(scenario)
-        self.step_limit = scenario.planner.max_steps if step_limit is None else int(step_limit)
-        if self.step_limit < 1:
-            raise ApfMjError(f"step_limit: expected a whole number >= 1, got {self.step_limit}")
+        n_starts = len(scenario.start_configurations())
+        self.start_index = check_index(start_index, n_starts, "start_index", "starts")
+        if step_limit is None:
+            step_limit = scenario.planner.max_steps
+        if isinstance(step_limit, (bool, np.bool_)) or not isinstance(
+            step_limit, (int, np.integer)
+        ):
+            fail("step_limit", "a whole number >= 1", step_limit, ApfMjTypeError)
+        if step_limit < 1:
+            fail("step_limit", "a whole number >= 1", step_limit)
+        self.step_limit = int(step_limit)
         if collision_penalty is None:
             collision_penalty = self.step_limit * _distance_bound(scenario)
-        if not np.isfinite(collision_penalty) or collision_penalty < 0:
-            raise ApfMjError(
-                f"collision_penalty: expected a finite number >= 0, got {collision_penalty!r}"
-            )
-        self.collision_penalty = float(collision_penalty)
+        self.collision_penalty = check_number(collision_penalty, "collision_penalty", lo=0.0)
+        self.scene = build_scene(scenario)
+        self.motion = Motion(scenario)
         self.outcome: str | None = None
         self._kin = None
         self._steps = 0
@@ -121,7 +128,9 @@ class ApfTask(suite_base.Task):
         self.outcome = None
 
     def before_step(self, action, physics):
-        physics.set_control(np.asarray(action, dtype=float))
+        # finite, one per actuator (a finite target beyond a range is clamped to it, MuJoCo's
+        # ctrlrange; a NaN would end in MuJoCo's PhysicsError, an inf be clamped silently)
+        physics.set_control(check_vector(action, "action", physics.model.nu, " [rad]"))
         if self.motion.active:  # the obstacles where they are at this step's start
             self.scene.move(physics.data.ptr, float(physics.data.time), self.motion)
         self._steps += 1
@@ -273,22 +282,34 @@ def load(
     """A dm_control environment of ``scenario`` (a file, a shipped name, or a Scenario).
 
     Args:
-        start_index: which of the scenario's start configurations every episode starts from.
-        time_limit: [s] of simulated time after which an episode is truncated (discount 1);
-            default ``planner.max_steps`` control periods.
+        start_index: which of the scenario's start configurations every episode starts from
+            (0 .. k-1, checked here).
+        time_limit: [s] of simulated time after which an episode is truncated (discount 1): a
+            finite number > 0 and at most 3600 s (an episode's bound in files,
+            :data:`apf_mj.settings.MAX_SIM_TIME`); default ``planner.max_steps`` control
+            periods.
         collision_penalty: subtracted from the reward of the step with a contact; default
             ``step_limit * (|goal| + reach)`` (module docstring).
         random: the task's seed or ``numpy.random.RandomState`` (dm_control's convention).
+
+    Raises:
+        ApfMjValueError: a bad ``time_limit``, ``collision_penalty`` (ValueError); a
+            ``start_index`` the scenario has not (ApfMjIndexError, also an IndexError).
+        ApfMjTypeError: an argument of the wrong type.
+
+    Actions must be finite, one per joint (ApfMjValueError at ``step``); a finite target
+    beyond a joint's range is clamped to it (the actuators' control range).
     """
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    sc = as_scenario(scenario)
     sim = sc.simulation
     step_limit = None
     if time_limit is not None:
-        if not time_limit > 0:
-            raise ApfMjError(f"time_limit: expected a number of seconds > 0, got {time_limit!r}")
+        time_limit = check_number(
+            time_limit, "time_limit", lo=0.0, open_lo=True, hi=MAX_SIM_TIME, unit=" [s]"
+        )
         step_limit = max(1, math.ceil(time_limit / sim.control_period - 1e-9))
         if (step_limit - 1) * sim.control_period < sc.motion_duration - 1e-9:
-            raise ApfMjError(
+            raise ApfMjValueError(
                 f"time_limit: expected at least the paths' end, {sc.motion_duration:g} s (the "
                 f"goal counts as reached once they have ended), got {time_limit!r}"
             )

@@ -35,10 +35,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from .checks import as_scenario, check_index, check_joints, check_number, fail
 from .clearance import ClearanceMonitor, min_clearance
+from .errors import ApfMjTypeError, ApfMjValueError
 from .kinematics import Kinematics
 from .motion import Motion
 from .planners import make_planner
+from .robots import get_robot
 from .rotations import quat_angle
 from .scenario import Scenario
 from .scene import Scene, build_scene
@@ -332,10 +335,11 @@ def run_episode(
     """Run one episode of ``scenario``.
 
     Args:
-        scenario: the scenario.
-        q0: start configuration [rad], shape (njoints,); default: the scenario's start
-            ``start_index``.
-        start_index: which of the scenario's start configurations (also reported).
+        scenario: the scenario (or a scenario file or shipped name, loaded).
+        q0: start configuration [rad], shape (njoints,), finite and within the joint ranges (as
+            a scenario file's ``q``); default: the scenario's start ``start_index``.
+        start_index: which of the scenario's start configurations (also reported; with a
+            ``q0``, only reported: a whole number >= 0).
         mode: "physics" (MuJoCo dynamics) or "kinematic" (planner only, contacts checked).
         scene: a compiled scene of this scenario to reuse (sweep workers compile once).
         record: also return the :class:`Trajectory`.
@@ -350,13 +354,34 @@ def run_episode(
 
     Returns:
         (result, trajectory or None).
+
+    Raises:
+        ApfMjValueError: a bad ``q0``, ``mode`` or ``realtime``, a scene of another scenario.
+        ApfMjIndexError: a ``start_index`` that is not one of the scenario's starts.
+        ApfMjTypeError: an argument of the wrong type.
     """
-    if mode not in MODES:
-        raise ValueError(f"mode: expected one of {list(MODES)}, got {mode!r}")
-    if realtime is not None and not (
-        isinstance(realtime, (int, float)) and 0 < realtime < float("inf")
-    ):
-        raise ValueError(f"realtime: expected a finite number > 0 or None, got {realtime!r}")
+    scenario = as_scenario(scenario)
+    if not isinstance(mode, str) or mode not in MODES:
+        fail("mode", f"one of {list(MODES)}", mode)
+    if realtime is not None:
+        realtime = check_number(realtime, "realtime", lo=0.0, open_lo=True, unit=" or None")
+    if scene is not None and not isinstance(scene, Scene):
+        fail(
+            "scene",
+            "a Scene of this scenario (apf_mj.scene.build_scene) or None",
+            scene,
+            ApfMjTypeError,
+        )
+    for name, fn in (("on_tick", on_tick), ("goal_source", goal_source)):
+        if fn is not None and not callable(fn):
+            fail(name, "a function or None", fn, ApfMjTypeError)
+    if q0 is None:
+        starts = scenario.start_configurations()
+        start_index = check_index(start_index, len(starts), "start_index", "start configurations")
+        q0 = starts[start_index]
+    else:
+        start_index = check_index(start_index, None, "start_index", "start configurations")
+        q0 = check_joints(get_robot(scenario.robot), q0, "q0")
     t_wall = time.perf_counter()
     scene = scene or build_scene(scenario)
     model = scene.model
@@ -364,14 +389,12 @@ def run_episode(
     ps = scenario.planner
     motion = Motion(scenario)
     if motion.moving != scene.motion.moving:
-        raise ValueError(
+        raise ApfMjValueError(
             "scene: its moving obstacles (mocap bodies) are not the scenario's: build the scene "
             "of this scenario (apf_mj.scene.build_scene)"
         )
     moving = motion.moving  # indices of the obstacles that move
     tracks = motion.goal_path is not None
-    if q0 is None:
-        q0 = scenario.start_configurations()[start_index]
     q0 = np.asarray(q0, dtype=float)
     data = mujoco.MjData(model)
     kin = Kinematics(model)  # measured state

@@ -6,13 +6,36 @@ import contextlib
 from pathlib import Path
 from typing import TypeVar, overload
 
-__all__ = ["ApfMjError", "ScenarioError", "cannot_write", "check_writable", "writing"]
+__all__ = [
+    "ApfMjError",
+    "ApfMjIndexError",
+    "ApfMjTypeError",
+    "ApfMjValueError",
+    "ScenarioError",
+    "cannot_write",
+    "check_writable",
+    "writing",
+]
 
 _MAX_GOT = 200  # [characters] of the offending value shown in a message
 
 
 class ApfMjError(Exception):
     """Base class of every error apf-mj raises on purpose (bad input, impossible request)."""
+
+
+class ApfMjValueError(ApfMjError, ValueError):
+    """A bad value given in code (the Python API, dm_env): not finite, out of its range, of the
+    wrong length. The message: ``WHAT: expected ..., got ...``."""
+
+
+class ApfMjTypeError(ApfMjError, TypeError):
+    """A value of the wrong type given in code (a string where a Scenario goes, None, ...)."""
+
+
+class ApfMjIndexError(ApfMjValueError, IndexError):
+    """An index out of range given in code (a start, an obstacle, an episode, a variant): a
+    ValueError, and an IndexError as Python's sequences raise."""
 
 
 class ScenarioError(ApfMjError):

@@ -13,7 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .errors import ApfMjError, ScenarioError, check_writable, writing
+import numpy as np
+
+from .checks import fail
+from .errors import ApfMjError, ApfMjTypeError, ScenarioError, check_writable, writing
 
 if TYPE_CHECKING:  # the heavy modules load when a function runs (a fast `apf-mj --help`)
     from .episode import EpisodeResult, Trajectory
@@ -111,13 +114,11 @@ def _numbered(path: Path, index: int, many: bool) -> Path:
 
 def _load(scenario_or_path, overrides) -> tuple[Scenario, Any]:
     """The scenario, and how its errors name it (the path as given, else its file)."""
-    from .scenario import Scenario, load_scenario
+    from .checks import as_scenario
+    from .scenario import Scenario
 
-    if isinstance(scenario_or_path, Scenario):
-        if overrides:
-            raise ApfMjError("overrides apply to a scenario file, not to a Scenario")
-        return scenario_or_path, scenario_or_path.path
-    return load_scenario(scenario_or_path, overrides), scenario_or_path
+    scenario = as_scenario(scenario_or_path, "scenario_or_path", overrides)
+    return scenario, (scenario.path if isinstance(scenario_or_path, Scenario) else scenario_or_path)
 
 
 def run_scenario(
@@ -197,7 +198,9 @@ def _run(
     from .scene import build_scene
 
     starts = scenario.start_configurations()
-    indices = range(len(starts)) if start is None else [start]
+    if start is not None and (isinstance(start, bool) or not isinstance(start, (int, np.integer))):
+        fail("start", "a start index (a whole number) or None", start, ApfMjTypeError)
+    indices = range(len(starts)) if start is None else [int(start)]
     if start is not None and not 0 <= start < len(starts):
         raise ScenarioError(label, "--start", f"an index below {len(starts)}", start)
     if video and video_settings is None:
@@ -329,7 +332,6 @@ def scene_summary(scenario_or_path) -> str:
     """A scenario's scene in a few lines: the model's size, the obstacles, each start's flange
     (or TCP) pose, clearance and contacts, the goal."""
     import mujoco
-    import numpy as np
 
     from .clearance import min_clearance
     from .kinematics import Kinematics

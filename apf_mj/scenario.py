@@ -40,6 +40,8 @@ from typing import Any, Literal, NoReturn, cast, overload
 
 import numpy as np
 
+from .checks import joint_range_fault
+from .checks import overrides as check_overrides
 from .errors import ScenarioError
 from .obstacles import KINDS, Obstacle, Param
 from .obstacles.base import MAX_COORDINATE
@@ -332,14 +334,9 @@ class Reader:
         joint's range (:attr:`Robot.joint_ranges`)."""
         robot = robot or self.robot
         q = self.vector(value, key, robot.njoints, angle=True)
-        for i, (v, (lo, hi)) in enumerate(zip(q, robot.joint_ranges)):
-            if not lo <= v <= hi:
-                self.fail(
-                    f"{key}[{i}]",
-                    f"an angle within the {robot.name} {robot.joint_names[i]} joint range "
-                    f"[{lo:.4f}, {hi:.4f}] rad ({lo / math.pi:g} pi to {hi / math.pi:g} pi)",
-                    v,
-                )
+        fault = joint_range_fault(robot, q)  # the rule of joints given in code too
+        if fault is not None:
+            self.fail(f"{key}[{fault[0]}]", fault[1], q[fault[0]])
         return q
 
 
@@ -788,7 +785,9 @@ def _first_line(exc: BaseException) -> str:
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
     """Read and validate a scenario file. A bare name (``paper_gantry``) looks in ``scenarios/``.
 
-    ``overrides`` sets dotted keys before validation, e.g. ``{"planner.k_rep": 0.01}``.
+    ``overrides`` sets dotted keys before validation, e.g. ``{"planner.k_rep": 0.01}``; numpy
+    scalars and arrays count as Python's numbers and lists (:func:`apf_mj.checks.overrides`).
     """
+    overrides = check_overrides(overrides)
     p = resolve_path(path)
     return scenario_from_dict(apply_overrides(read_toml(p), overrides, p), p)

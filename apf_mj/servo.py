@@ -27,7 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .planners.base import StepInfo
+from .checks import check_joints, check_number, fail
+from .errors import ApfMjTypeError
+from .planners.base import StepInfo, check_obstacle_update
 from .planners.compiled import FastAPFPlanner
 from .pose import Pose
 from .robots import Robot, Tool, get_robot
@@ -49,6 +51,13 @@ class Servo:
         period: the control period [s] (one step per period), for the velocity estimate of an
             obstacle moved without one.
 
+    Every argument is checked (:mod:`apf_mj.checks`, the rules of scenario files): joints finite
+    and of the robot's length, a goal a :class:`~apf_mj.pose.Pose` (finite, within 100 m, a
+    quaternion of non-zero norm), obstacle indices in range.
+    :class:`~apf_mj.errors.ApfMjValueError` (a ValueError), :class:`~apf_mj.errors.
+    ApfMjTypeError` (a TypeError) or :class:`~apf_mj.errors.ApfMjIndexError` (a ValueError and
+    an IndexError) otherwise.
+
     Attributes:
         last: the :class:`~apf_mj.planners.base.StepInfo` of the last step (None before).
     """
@@ -65,18 +74,22 @@ class Servo:
     ):
         from .robot import robot_spec
 
+        if not isinstance(robot, (str, Robot)):
+            fail("robot", 'a Robot or a robot name ("ur5", ...)', robot, ApfMjTypeError)
+        if tool is not None and not isinstance(tool, Tool):
+            fail("tool", "a Tool or None", tool, ApfMjTypeError)
+        if settings is not None and not isinstance(settings, PlannerSettings):
+            fail("settings", "a PlannerSettings or None", settings, ApfMjTypeError)
+        self.period = check_number(period, "period", lo=0.0, open_lo=True, unit=" [s]")
         arm = (get_robot(robot) if isinstance(robot, str) else robot).with_tool(tool)
         self.robot = arm
         self.settings = settings or PlannerSettings()
         model = robot_spec(arm).compile()
         if goal is None:
             goal = Pose.from_matrix(arm.tcp_pose(arm.home_q))
-        self.goal = goal
+        self.goal = _check_goal(goal)
         self._planner = FastAPFPlanner(model, tuple(obstacles), goal, self.settings)
         self.last: StepInfo | None = None
-        if not (isinstance(period, (int, float)) and 0 < period < float("inf")):
-            raise ValueError(f"period: expected a finite number > 0 [s], got {period!r}")
-        self.period = float(period)
         self._steps = 0
         # index -> (step, centre) of the last set_obstacle call, and of the last one before
         # that call's step (the velocity estimate's reference)
@@ -95,22 +108,30 @@ class Servo:
         return self._planner.q.copy()
 
     def reset(self, q) -> None:
-        """Start from joint configuration q [rad] (clamped to the joint ranges): clears the
-        local-minimum window and the escape."""
-        self._planner.reset(np.asarray(q, dtype=float))
+        """Start from joint configuration q [rad]: clears the local-minimum window and the
+        escape. q: one finite angle per joint, each within its joint's range (as a scenario
+        file's ``q``; ApfMjValueError otherwise)."""
+        self._planner.reset(check_joints(self.robot, q, "q"))
         self.last = None
         self._last, self._seen = {}, {}  # no velocity estimate across a reset
 
     def set_goal(self, goal: Pose) -> None:
-        """Track ``goal`` (the TCP's pose) from the next step on."""
-        self.goal = goal
+        """Track ``goal`` (the TCP's pose, a :class:`~apf_mj.pose.Pose`) from the next step on."""
+        self.goal = _check_goal(goal)
         self._planner.set_goal(goal)
 
     def set_obstacle(self, index: int, obstacle, velocity=None) -> None:
         """Obstacle ``index`` is now ``obstacle`` (the same kind: moved, turned or resized),
         moving at ``velocity`` [m/s]; None: estimated from the centre of the last call in the
         previous step, (c_k - c_{k-1}) / period, else zero. The obstacle keeps this velocity
-        (and its reach) until the next call."""
+        (and its reach) until the next call.
+
+        Raises:
+            ApfMjIndexError: ``index`` is not an obstacle's (0 .. n-1).
+            ApfMjTypeError: a whole number it is not, or another kind of obstacle.
+            ApfMjValueError: a velocity that is not three finite numbers.
+        """
+        check_obstacle_update(self.obstacles, index, obstacle, velocity)
         centre = np.asarray(getattr(obstacle, "center", (0.0, 0.0, 0.0)), dtype=float)
         seen = self._seen.get(index)  # (step, centre) of the last call before this step
         last = self._last.get(index)
@@ -127,18 +148,21 @@ class Servo:
         """One planner step; returns the joint target [rad], shape (n,).
 
         Args:
-            q_measured: the arm's measured joints [rad]; the step starts there (clamped to the
-                ranges). None: from the last target (open loop, as an episode's planner).
+            q_measured: the arm's measured joints [rad], finite, one per joint; the step starts
+                there (clamped to the ranges: a measurement may overshoot a limit a little).
+                None: from the last target (open loop, as an episode's planner).
         """
         if q_measured is not None:
-            q = np.asarray(q_measured, dtype=float)
-            if q.shape != (self.robot.njoints,) or not np.all(np.isfinite(q)):
-                raise ValueError(
-                    f"q_measured: expected {self.robot.njoints} finite joint angles [rad], got "
-                    f"{q!r}"
-                )
+            q = check_joints(self.robot, q_measured, "q_measured", clamp=True)
             j = self._planner._joints
             self._planner.q = np.clip(q, j["q_min"], j["q_max"])
         self.last = self._planner.step()
         self._steps += 1
         return self.last.q.copy()
+
+
+def _check_goal(goal) -> Pose:
+    """``goal`` if it is a Pose (which checked its values when it was made)."""
+    if not isinstance(goal, Pose):
+        fail("goal", "a Pose (position, quat)", goal, ApfMjTypeError)
+    return goal

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ApfMjError
+from ..checks import check_number, shown
+from ..errors import ApfMjError, ApfMjValueError
 
 __all__ = ["TimedPath", "require_ruckig", "time_parameterise"]
 
@@ -67,16 +68,28 @@ def time_parameterise(
     more), so a slow motion cannot fill memory; the samples then stop short of the path's end
     (``duration`` is still the whole motion's)."""
     ruckig = require_ruckig()
-    path = np.asarray(path, dtype=float)
-    if path.ndim != 2 or len(path) < 1:
-        raise ValueError(f"path: expected an array (k >= 1, n), got shape {path.shape}")
+    # (ApfMjValueError, a ValueError, for a bad path, limit or dt: apf_mj.checks)
+    try:
+        path = np.asarray(path, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ApfMjValueError(
+            f"path: expected an array (k >= 1, n) [rad], got {shown(path)}"
+        ) from None
+    if path.ndim != 2 or len(path) < 1 or path.shape[1] < 1:
+        raise ApfMjValueError(f"path: expected an array (k >= 1, n), got shape {path.shape}")
+    if not np.isfinite(path).all():
+        raise ApfMjValueError(f"path: expected finite joint angles [rad], got {shown(path)}")
     n = path.shape[1]
-    limits = [np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in (v_max, a_max, j_max)]
-    for name, lim in zip(("v_max", "a_max", "j_max"), limits):
+    limits = []
+    for name, x in zip(("v_max", "a_max", "j_max"), (v_max, a_max, j_max)):
+        try:
+            lim = np.broadcast_to(np.asarray(x, dtype=float), (n,))
+        except (TypeError, ValueError, OverflowError):
+            raise ApfMjValueError(f"{name}: expected finite limits > 0, got {shown(x)}") from None
         if not (np.all(np.isfinite(lim)) and np.all(lim > 0)):
-            raise ValueError(f"{name}: expected finite limits > 0, got {lim}")
-    if not dt > 0:
-        raise ValueError(f"dt: expected a number > 0 [s], got {dt!r}")
+            raise ApfMjValueError(f"{name}: expected finite limits > 0, got {lim}")
+        limits.append(lim)
+    dt = check_number(dt, "dt", lo=0.0, open_lo=True, unit=" [s]")
     segments = []
     durations = []
     for a, b in zip(path[:-1], path[1:]):

@@ -7,12 +7,13 @@ episode loop (:mod:`apf_mj.episode`) sends each step's ``q`` to the position ser
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ..checks import check_index, check_vector
+from ..errors import ApfMjTypeError
 from ..fields import RepulsiveField, make_field
 from ..obstacles import Floor, Obstacle
 from ..settings import PlannerSettings
@@ -71,22 +72,17 @@ class Planner(Protocol):
 
 def check_obstacle_update(obstacles, index: int, obstacle, velocity) -> np.ndarray:
     """Check a planner's ``set_obstacle(index, obstacle, velocity)``; returns the velocity as a
-    float array (3,) [m/s] (zeros for None). IndexError, TypeError or ValueError otherwise."""
-    if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
-        raise TypeError(f"obstacle index: expected an int, got {index!r}")
-    if not 0 <= index < len(obstacles):
-        raise IndexError(f"obstacle index {index} out of range (0..{len(obstacles) - 1})")
+    float array (3,) [m/s] (zeros for None). ApfMjIndexError (an IndexError and a ValueError),
+    ApfMjTypeError or ApfMjValueError otherwise (:mod:`apf_mj.checks`)."""
+    check_index(index, len(obstacles), "obstacle index", "obstacles")
     if type(obstacle) is not type(obstacles[index]):
-        raise TypeError(
+        raise ApfMjTypeError(
             f"obstacle {index} is a {type(obstacles[index]).__name__}, got "
             f"{type(obstacle).__name__}"
         )
     if velocity is None:
         return np.zeros(3)
-    v = np.asarray(velocity, dtype=float)
-    if v.shape != (3,) or not (math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])):
-        raise ValueError(f"velocity: expected three finite numbers [m/s], got {velocity!r}")
-    return v
+    return check_vector(velocity, "velocity", 3, " [m/s]")
 
 
 @dataclass(frozen=True)
