@@ -180,7 +180,7 @@ def check_vector(value: Any, what: str, n: int, unit: str = "") -> np.ndarray:
             fail(what, expected, value, ApfMjTypeError)
     if a.shape != (n,):
         fail(what, expected, value)
-    a = a.astype(float)
+    a = a.astype(float, copy=False)
     if not np.isfinite(a).all():
         fail(what, expected, value)
     return a
@@ -204,20 +204,19 @@ def joint_range_fault(robot: Robot, q) -> tuple[int, str] | None:
     return None
 
 
-def check_joints(robot: Robot, q: Any, what: str, *, clamp: bool = False) -> np.ndarray:
+def check_joints(robot: Robot, q: Any, what: str, *, in_range: bool = True) -> np.ndarray:
     """``q`` as a joint configuration of ``robot`` [rad], shape (njoints,): finite, and each
-    angle within its joint's range (with ``clamp``: clamped to it instead, as measured joints
-    are).
+    angle within its joint's range (``in_range=False``: not checked, for measured joints that
+    the caller clamps).
 
     Raises:
         ApfMjTypeError: not numbers.
-        ApfMjValueError: another length, a NaN or infinite angle, or (without ``clamp``) an
-            angle outside its range: ``WHAT[i]: expected an angle within ...``.
+        ApfMjValueError: another length, a NaN or infinite angle, or (``in_range``) an angle
+            outside its range: ``WHAT[i]: expected an angle within ...``.
     """
     a = check_vector(q, what, robot.njoints, " [rad], one per joint")
-    if clamp:
-        lo, hi = np.asarray(robot.joint_ranges, dtype=float).T
-        return np.clip(a, lo, hi)
+    if not in_range:
+        return a
     fault = joint_range_fault(robot, a)
     if fault is not None:
         i, expected = fault

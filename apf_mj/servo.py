@@ -153,7 +153,7 @@ class Servo:
                 None: from the last target (open loop, as an episode's planner).
         """
         if q_measured is not None:
-            q = check_joints(self.robot, q_measured, "q_measured", clamp=True)
+            q = check_joints(self.robot, q_measured, "q_measured", in_range=False)
             j = self._planner._joints
             self._planner.q = np.clip(q, j["q_min"], j["q_max"])
         self.last = self._planner.step()

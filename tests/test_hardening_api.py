@@ -194,7 +194,7 @@ def test_check_joints_is_one_rule():
         check_joints(UR5, ["a"] * 6, "q")
     with pytest.raises(ApfMjValueError):
         check_joints(UR5, [10**400] * 6, "q")
-    assert check_joints(UR5, [7.0] * 6, "q", clamp=True).max() == UR5.joint_ranges[0][1]
+    assert check_joints(UR5, [7.0] * 6, "q", in_range=False).tolist() == [7.0] * 6
 
 
 # ---- time_parameterise ----------------------------------------------------------------------
