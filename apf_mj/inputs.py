@@ -83,7 +83,7 @@ def read_input_bytes(
     """
     text = os.fspath(path)
     if isinstance(text, str) and "\0" in text:
-        where = owner if owner is not None else shown_path(text)
+        where = os.fspath(owner) if owner is not None else shown_path(text)
         raise ScenarioError(where, key, f"the path of a {what} (without a NUL byte)", text)
     p = Path(text)
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
