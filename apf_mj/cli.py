@@ -22,12 +22,13 @@ def _cmd_scene(args) -> int:
 
     print(scene_summary(args.scenario))
     if out is not None:
+        from .outputs import write_atomic
         from .scenario import load_scenario
         from .scene import build_scene
 
         xml = build_scene(load_scenario(args.scenario)).to_xml()
         with writing(out):
-            out.write_text(xml)
+            write_atomic(out, xml)
         print(f"wrote {out}")
     return 0
 
@@ -346,7 +347,7 @@ def _print_summary(summary: dict) -> None:
 def _cmd_report(args) -> int:
     from .report import write_report
 
-    summary = write_report(args.dir)
+    summary = write_report(args.dir, plots=not args.no_plots)
     _print_summary(summary)
     print(f"report: {Path(args.dir) / 'report.md'}")
     return 0
@@ -707,6 +708,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="a sweep's results folder (apf-mj sweep --out DIR); writes DIR/report.md, "
         "DIR/summary.json and plots",
     )
+    s.add_argument("--no-plots", action="store_true", help="report.md and summary.json only")
     s.set_defaults(func=_cmd_report)
 
     s = sub.add_parser(

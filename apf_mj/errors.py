@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import os
+import stat
 from pathlib import Path
 from typing import TypeVar, overload
 
@@ -14,6 +16,7 @@ __all__ = [
     "ScenarioError",
     "cannot_write",
     "check_writable",
+    "output_fault",
     "writing",
 ]
 
@@ -89,8 +92,32 @@ def cannot_write(path, exc: BaseException, cls: type[ApfMjError] = ApfMjError) -
     return cls(f"cannot write {path}: {_reason(exc)}")
 
 
+def output_fault(path) -> str | None:
+    """Why ``path`` may not be written (None: it is absent or a regular file). apf-mj never
+    writes through a symbolic link (a link planted in a results folder would send the write
+    outside it) nor onto a special file (``/dev/full``: an atomic rename would replace the
+    device node)."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    if stat.S_ISLNK(mode):
+        return (
+            "it is a symbolic link (apf-mj never writes through a link); remove it or name "
+            "another file"
+        )
+    if stat.S_ISDIR(mode):
+        return "it is a folder"
+    if not stat.S_ISREG(mode):
+        return "it exists and is not a regular file (a device, a FIFO or a socket)"
+    return None
+
+
 def check_writable(path, cls: type[ApfMjError] = ApfMjError) -> None:
-    """Make ``path``'s folder and check that ``path`` can be created there, before any work.
+    """Make ``path``'s folder and check that ``path`` can be created there, before any work:
+    not a link, a folder or a special file (:func:`output_fault`).
 
     Leaves no file behind (an existing one is kept as it is).
 
@@ -100,11 +127,12 @@ def check_writable(path, cls: type[ApfMjError] = ApfMjError) -> None:
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        if path.is_dir():
-            raise IsADirectoryError(21, "it is a folder")
+        fault = output_fault(path)
+        if fault is not None:
+            raise cls(f"cannot write {path}: {fault}")
         existed = path.exists()
-        with open(path, "ab"):
-            pass
+        flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+        os.close(os.open(path, flags, 0o644))
         if not existed:
             path.unlink()
     except OSError as exc:

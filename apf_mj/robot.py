@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 
 from .dh import DHTable
+from .outputs import write_atomic
 from .robot_visuals import visual_style
 from .robots import ROBOTS, UR5, Capsule, Robot, Tool, get_robot
 
@@ -272,7 +273,7 @@ def write_model(robot: Robot | str = UR5, path: str | Path | None = None) -> Pat
         robot = get_robot(robot)
     path = Path(model_output_dir() / f"{robot.name}.xml" if path is None else path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(model_xml(robot))
+    write_atomic(path, model_xml(robot))  # never through a link, never onto a device
     return path
 
 

@@ -364,9 +364,12 @@ def test_an_output_under_a_file_is_one_line(argv, a_file, capsys):
         ["model", "--out"],
     ],
 )
-def test_a_full_disk_is_one_line(argv, capsys):
+def test_a_device_as_output_is_one_line_and_stays_a_device(argv, capsys):
+    """/dev/full (a full disk, once the proxy for one) is refused as a special file: an atomic
+    rename would replace the device node (a full disk itself: test_results' RLIMIT_FSIZE)."""
     code, err = _cli([*argv, "/dev/full"], capsys)
-    assert code == 2 and "cannot write /dev/full: No space left on device" in err
+    assert code == 2 and "cannot write /dev/full: it exists and is not a regular file" in err
+    assert os.path.exists("/dev/full") and not os.path.isfile("/dev/full")
 
 
 def test_trajectory_into_a_missing_folder_makes_it(tmp_path, capsys):

@@ -434,10 +434,12 @@ def index(
         out.bad.sort(key=lambda b: b[0])
     position = np.cumsum(keep) - 1  # a line's index among the kept rows
     out.errors = [(int(position[i]), r) for i, r in errors if keep[i]]
-    out.line, out.offset, out.length = a["line"][keep], a["offset"][keep], a["length"][keep]
-    out.episode, out.variant = a["e"][keep], a["v"][keep]
-    out.start, out.task_rows = a["s"][keep], a["k"][keep]
-    out.crlf = np.frombuffer(bytes(crlf), bool)[keep] if len(crlf) else np.zeros(0, bool)
+    if not keep.all():  # (no copy of the arrays where every row stays)
+        a = {k: x[keep] for k, x in a.items()}
+    out.line, out.offset, out.length = a["line"], a["offset"], a["length"]
+    out.episode, out.variant, out.start, out.task_rows = a["e"], a["v"], a["s"], a["k"]
+    flags = np.frombuffer(bytes(crlf), bool) if len(crlf) else np.zeros(0, bool)
+    out.crlf = flags if keep.all() else flags[keep]
     out.kept = keep
     return out
 
@@ -629,7 +631,8 @@ class TaskSet:
     _V = 1 << 24  # variant < MAX_VARIANTS (1000) << this
 
     def __init__(self, episodes=(), variants=()):
-        self._codes = {int(e) * self._V + int(v) for e, v in zip(episodes, variants)}
+        codes = np.asarray(episodes, np.int64) * self._V + np.asarray(variants, np.int64)
+        self._codes: set[int] = set(codes.tolist())
 
     def __contains__(self, task) -> bool:
         e, v = task
