@@ -650,14 +650,22 @@ def _read_goal_path(r: Reader, data: dict, path) -> Path3 | None:
     return gp
 
 
+#: Top-level tables that a table override replaces whole instead of merging into (a pose's
+#: keys exclude one another): see :func:`apply_overrides`.
+REPLACED_TABLES = frozenset({"start", "goal", "goal_path"})
+
+
 def apply_overrides(data: dict, overrides: dict[str, Any] | None, path=None) -> dict:
     """A copy of ``data`` with dotted keys set (``{"planner.escape": False}``).
 
     A table given as a value (``{"planner": {"k_rep": 0.01}}``, ``--set planner={k_rep=0.01}``)
     is merged into the table already there, key by key and table by table, as more lines of
-    that table in the file would be: the keys it does not name keep their values. Any other
-    value replaces what was there. The document and each override (its key's parts and its
-    value's nesting together) nest at most :data:`MAX_NESTING` deep.
+    that table in the file would be: the keys it does not name keep their values. The pose
+    tables (:data:`REPLACED_TABLES`: ``start``, ``goal``, ``goal_path``) are the exception: their
+    keys are alternatives of one another (``q`` or ``position`` + an orientation), so a table
+    given for one of them is the new pose, whole (``{"goal": {"q": [...]}}`` replaces a
+    ``position`` goal). Any other value replaces what was there. The document and each override
+    (its key's parts and its value's nesting together) nest at most :data:`MAX_NESTING` deep.
     """
     import copy
 
@@ -680,7 +688,10 @@ def apply_overrides(data: dict, overrides: dict[str, Any] | None, path=None) -> 
             if not isinstance(nxt, dict):
                 raise ScenarioError(path, ".".join(parts[: i + 1]), "a table to set keys in", nxt)
             node = nxt
-        _merge(node, parts[-1], value)
+        if node is data and parts[-1] in REPLACED_TABLES:
+            node[parts[-1]] = copy.deepcopy(value)  # a new pose, whole
+        else:
+            _merge(node, parts[-1], value)
     return data
 
 

@@ -392,6 +392,11 @@ def test_a_set_table_is_merged_into_the_files_table():
     merged = apply_overrides({"a": {"b": {"c": 1, "d": 2}}}, {"a": {"b": {"c": 3}}})
     assert merged == {"a": {"b": {"c": 3, "d": 2}}}
     assert apply_overrides({"a": [1]}, {"a": {"x": 1}}) == {"a": {"x": 1}}  # no table: replaced
+    # a pose table is a new pose, whole (its keys are alternatives of one another)
+    sc = load_scenario(
+        "paper_sphere", {"goal": {"position": [0.5, 0.1, 0.4], "quat": [1, 0, 0, 0]}}
+    )
+    assert sc.goal_q is None and sc.goal.position == (0.5, 0.1, 0.4)
 
 
 # ---------------------------------------------------------------------------------------------
