@@ -15,7 +15,6 @@ or ``yaw, pitch, roll``. Bad input raises :class:`~apf_mj.errors.ScenarioError` 
 from __future__ import annotations
 
 import csv
-import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -211,7 +210,7 @@ class Path3:
         header: list[str] = []
         rows: list[tuple[int, list[str]]] = []  # (line number, fields)
         blank = 0
-        for n, line in enumerate(io.StringIO(text, newline=None), start=1):
+        for n, line in enumerate(_lines(text), start=1):
             if len(line) > MAX_CSV_LINE:
                 raise ScenarioError(
                     p, key, f"lines of at most {MAX_CSV_LINE} characters (line {n} is longer)"
@@ -293,6 +292,17 @@ class Path3:
             if qs[i] @ qs[i - 1] < 0:
                 qs[i] = -qs[i]
         return cls(ts, np.array(positions, dtype=float), qs, oriented)
+
+
+def _lines(text: str):
+    """The lines of ``text`` (ending in ``\n`` or ``\r\n``), one at a time: no list of them
+    and no second copy of the text (a 64 MiB file of newlines would be 64 million strings)."""
+    start, end = 0, len(text)
+    while start < end:
+        stop = text.find("\n", start)
+        stop = end if stop < 0 else stop + 1
+        yield text[start:stop].removesuffix("\n").removesuffix("\r")
+        start = stop
 
 
 def _float(text: str | None, key: str, path) -> float:
