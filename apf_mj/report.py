@@ -115,7 +115,9 @@ def _touched(t: Table) -> np.ndarray:
 
 
 def _counts(codes: np.ndarray, names: list[str]) -> dict[str, int]:
-    n = np.bincount(codes.astype(np.int64), minlength=len(names)) if len(codes) else []
+    if not len(codes):
+        return {}
+    n = np.bincount(codes.astype(np.int64), minlength=len(names))
     return {s: int(k) for s, k in zip(names, n) if k}
 
 
@@ -307,7 +309,7 @@ def paired_comparison(rows) -> list[dict]:
     per: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     for g in range(len(t.labels)):
         m = valid & (c["group"] == g)
-        key = c["episode"][m] * (1 << 24) + c["start"][m]
+        key = c["episode"][m].astype(np.int64) * (1 << 24) + c["start"][m]
         # the last row of a key counts (rows of one folder have one per key)
         rev_key, rev_first = np.unique(key[::-1], return_index=True)
         last = len(key) - 1 - rev_first

@@ -409,15 +409,30 @@ def sweep_failure_videos(
     collision, unreachable). ``on_output(run, "video")`` follows each video.
     """
     from .render import VideoSettings, write_video
-    from .sweep import Sweep, load_sweep, read_rows, replay
-    from .sweep.results import CSV_NAME
+    from .sweep import Sweep, load_sweep, replay
+    from .sweep.results import read_folder
 
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
     if sweep.path is None:
         raise ApfMjError("the failures of a sweep are replayed from its file: this one has none")
     settings = video_settings or VideoSettings()
-    failed = [r for r in read_rows(Path(out) / CSV_NAME) if r["outcome"] not in _NOT_FAILURES]
+    videos = Path(out) / "videos"
+    if videos.is_symlink():
+        raise ApfMjError(
+            f"cannot write {videos}: it is a symbolic link (apf-mj never follows links inside "
+            "a results folder)"
+        )
+    seen: list[dict | None] = []  # the failed rows alone are held (a folder may have millions)
+
+    def collector(header: list[str]):
+        at = header.index("outcome")
+        return lambda cells: seen.append(
+            dict(zip(header, cells)) if cells[at] not in _NOT_FAILURES else None
+        )
+
+    ix, _ = read_folder(out, collector=collector)
+    failed = [r for r, kept in zip(seen, ix.kept) if kept and r is not None]
     failed.sort(key=lambda r: (int(r["episode"]), int(r["variant"]), int(r["start_index"])))
     runs = []
     for r in failed[:k]:

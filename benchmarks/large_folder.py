@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -86,14 +85,31 @@ def make_folder(where: Path, rows: int) -> tuple[Path, Path, int]:
     return sweep, out, problems
 
 
+# A small launcher: a child forked from *this* process would count its copy of this process's
+# memory (before exec) in its peak, so a bare interpreter forks and execs the command instead
+# and prints the command's peak resident memory [KB] and exit code.
+_LAUNCH = """
+import os, sys
+pid = os.fork()
+if pid == 0:
+    os.execv(sys.argv[1], sys.argv[1:])
+_, status, usage = os.wait4(pid, 0)
+print(usage.ru_maxrss, os.waitstatus_to_exitcode(status))
+"""
+
+
 def peak_mb(argv: list[str]) -> tuple[float, float, int]:
     """Run ``argv``; (its peak resident memory [MB], its wall time [s], its exit code)."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    proc.stderr.close()
-    return usage.ru_maxrss / 1024, time.perf_counter() - t0, proc.returncode
+    r = subprocess.run(
+        [sys.executable, "-S", "-c", _LAUNCH, *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        check=True,
+    )
+    kb, code = r.stdout.split()[-2:]
+    return int(kb) / 1024, time.perf_counter() - t0, int(code)
 
 
 def measure(rows: int, where: Path) -> dict:

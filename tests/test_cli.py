@@ -14,10 +14,12 @@ import pytest
 
 import apf_mj
 from apf_mj.cli import _parse_overrides, build_parser, main
+from apf_mj.errors import ApfMjError
 from apf_mj.resources import checkout_root, model_output_dir, scenario_dir, shipped
 from apf_mj.runs import failure_video_name, output_stem
 from apf_mj.scenario import load_scenario
 
+from ._folders import write_folder
 from ._gl import gl_or_skip
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -182,7 +184,7 @@ def test_sweep_failure_videos_are_named_by_variant(tmp_path, monkeypatch):
         {"episode": "0", "variant": "0", "start_index": "0", "outcome": "reached"},
         {"episode": "2", "variant": "3", "start_index": "0", "outcome": "collision"},
     ]
-    monkeypatch.setattr(sweep_mod, "read_rows", lambda path: rows)
+    write_folder(tmp_path, rows)
     sc = load_scenario("paper_gantry")
     monkeypatch.setattr(sweep_mod, "replay", lambda path, e, v, s: (None, sc, None, None))
     monkeypatch.setattr(
@@ -194,6 +196,11 @@ def test_sweep_failure_videos_are_named_by_variant(tmp_path, monkeypatch):
         "episode2_variant3_algorithm-mink_start0.mp4",
     ]
     assert all(r.video.parent == tmp_path / "videos" for r in runs)
+    # a videos folder that is a link is refused: the videos would land where it points
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "videos").symlink_to(tmp_path / "elsewhere")
+    with pytest.raises(ApfMjError, match="symbolic link"):
+        sweep_failure_videos(tmp_path, "sweep_gantry", 5)
 
 
 def test_model_writes_the_checkouts_models_from_a_checkout():

@@ -53,7 +53,7 @@ def _write_sorted(folder: Path, write) -> dict:
         write(itertools.chain([_line(ix.header).encode()], ix.lines(fh, rows)))
     return {
         "rows": len(rows),
-        "tasks": len(np.unique(ix.episode[rows] * (1 << 24) + ix.variant[rows])),
+        "tasks": len(np.unique(ix.episode[rows].astype(np.int64) * (1 << 24) + ix.variant[rows])),
         "incomplete_rows": int((~complete).sum()),
         "bad_lines": len(ix.bad),
         "torn_bytes": ix.torn[1],

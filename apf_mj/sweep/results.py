@@ -180,7 +180,7 @@ class Index:
         new[1:] = (e[1:] != e[:-1]) | (v[1:] != v[:-1])
         group = np.cumsum(new) - 1
         count = np.bincount(group)
-        kmin = np.full(len(count), np.iinfo(np.int64).max)
+        kmin = np.full(len(count), _KEY_MAX, np.int64)
         kmax = np.zeros(len(count), np.int64)
         np.minimum.at(kmin, group, k)
         np.maximum.at(kmax, group, k)
@@ -248,11 +248,14 @@ class Index:
         return out
 
 
+_KEY_MAX = 2**31 - 1  # keys are held as int32 (a row's episode, variant, start, task_rows)
+
+
 def _int(text: str, low: int = 0) -> int | None:
-    if not (text.isascii() and text.isdigit()) or len(text) > 18:
+    if not (text.isascii() and text.isdigit()) or len(text) > 10:
         return None
     v = int(text)
-    return v if v >= low else None
+    return v if low <= v <= _KEY_MAX else None
 
 
 def _cell_fault(cell: str, kind: str) -> str | None:
@@ -297,7 +300,7 @@ class _Checker:
             return "the header lacks the key columns", None
         e, v, s = (_int(cells[idx[k]]) for k in ("episode", "variant", "start_index"))
         if e is None or v is None or s is None:
-            return "episode, variant and start_index must be whole numbers >= 0", None
+            return "episode, variant and start_index must be whole numbers in [0, 2**31)", None
         k = _int(cells[idx["task_rows"]], 1) if "task_rows" in idx else 1
         if k is None or s >= k:
             return "task_rows must be a whole number > start_index", None
@@ -369,7 +372,7 @@ def index(
         return out
     except OSError as exc:
         raise ApfMjError(f"cannot read {path}: {exc.strerror or exc}") from None
-    cols = {k: array("q") for k in _FIELDS}
+    cols = {k: array("q" if k == "offset" else "i") for k in _FIELDS}  # 32 bytes a row
     crlf = bytearray()
     errors: list[tuple[int, str]] = []
     with fh:
@@ -420,7 +423,12 @@ def index(
                 if collect is not None:
                     collect(cells)
             offset += len(raw)
-    a = {k: np.frombuffer(cols[k], np.int64) if len(cols[k]) else _EMPTY for k in _FIELDS}
+    a = {
+        k: np.frombuffer(cols[k], np.int64 if k == "offset" else np.int32)
+        if len(cols[k])
+        else _EMPTY
+        for k in _FIELDS
+    }
     keep = np.ones(len(a["line"]), bool)
     if len(keep) > 1:  # a second row for a key is bad: the first one in the file stays
         order = np.lexsort((a["line"], a["s"], a["v"], a["e"]))
@@ -625,32 +633,32 @@ def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
 
 
 class TaskSet:
-    """The (episode, variant) tasks already done, held as one int each (a million tasks take
-    tens of MB, not hundreds): ``(e, v) in done``, ``len(done)``, iteration."""
+    """The (episode, variant) tasks already done, as one sorted int64 array (8 bytes a task:
+    a million tasks take 8 MB): ``(e, v) in done``, ``len(done)``, iteration."""
 
     _V = 1 << 24  # variant < MAX_VARIANTS (1000) << this
 
     def __init__(self, episodes=(), variants=()):
         codes = np.asarray(episodes, np.int64) * self._V + np.asarray(variants, np.int64)
-        self._codes: set[int] = set(codes.tolist())
+        self._codes = np.unique(codes)
 
     def __contains__(self, task) -> bool:
-        e, v = task
-        return e * self._V + v in self._codes
+        c = int(task[0]) * self._V + int(task[1])
+        i = int(np.searchsorted(self._codes, c))
+        return i < len(self._codes) and int(self._codes[i]) == c
 
     def __len__(self) -> int:
         return len(self._codes)
 
     def __iter__(self):
-        return ((c // self._V, c % self._V) for c in self._codes)
+        return ((int(c) // self._V, int(c) % self._V) for c in self._codes)
 
     def __eq__(self, other) -> bool:
         return set(self) == set(other)
 
     def count_below(self, n: int) -> int:
         """The tasks of problems 0..n-1."""
-        limit = n * self._V
-        return sum(1 for c in self._codes if c < limit)
+        return int(np.searchsorted(self._codes, n * self._V))
 
 
 class ResultsFolder:
@@ -809,9 +817,8 @@ class ResultsFolder:
         }
         kept = ix.complete_mask()
         if retried:
-            kept &= ~np.array(
-                [(int(e), int(v)) in retried for e, v in zip(ix.episode, ix.variant)], bool
-            )
+            codes = ix.episode.astype(np.int64) * TaskSet._V + ix.variant
+            kept &= ~np.isin(codes, [e * TaskSet._V + v for e, v in retried])
         self.done = TaskSet(ix.episode[kept], ix.variant[kept])
         self.notes += ix.problems(self.csv_path)
         if retried:

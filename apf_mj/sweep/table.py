@@ -3,9 +3,10 @@
 A million-row ``episodes.csv`` (a cluster sweep) is about 800 MB of text; a list of dicts of it
 would take several GB. :class:`Table` keeps only what the statistics of :mod:`apf_mj.report`
 use: per row the variant's group, episode, start index, outcome and feasibility label as small
-integers, and the metric columns of :data:`METRICS` as float64 (NaN for an empty cell), about
-150 bytes a row. :meth:`Table.collector` fills one while :func:`~.results.index` checks the
-lines, so reading a folder holds the file's text one line at a time.
+integers, and the metric columns of :data:`METRICS` (NaN for an empty cell; those of
+:data:`EXACT` as float64, counts and timings as float32), about 80 bytes a row.
+:meth:`Table.collector` fills one while :func:`~.results.index` checks the lines, so reading a
+folder holds the file's text one line at a time.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from ..errors import ApfMjValueError
 
-__all__ = ["METRICS", "Table"]
+__all__ = ["EXACT", "METRICS", "Table"]
 
 #: The numeric columns the report reads (an absent column reads as empty).
 METRICS = (
@@ -39,6 +40,19 @@ METRICS = (
 _KEYS = ("variant", "episode", "start_index")
 
 
+#: The metrics held as float64 (their percentiles are reported to the last digit); the others
+#: are counts (float32 is exact for whole numbers below 2**24) or timings and tracking errors
+#: reported to 3-4 digits, held as float32.
+EXACT = ("min_clearance", "path_length", "sim_time")
+_DTYPES = {"i": np.int32, "h": np.int16, "f": np.float32, "d": np.float64}
+
+
+def _view(a: array) -> np.ndarray:
+    """An array's buffer as numpy (no copy)."""
+    dtype = _DTYPES[a.typecode]
+    return np.frombuffer(a, dtype) if len(a) else np.zeros(0, dtype)
+
+
 def _float(v) -> float:
     if v is None or v == "":
         return math.nan
@@ -55,7 +69,7 @@ def _is_speed(name: str) -> bool:
 class _Codes:
     """Strings as small integers, in the order first seen."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.names: list[str] = []
         self._code: dict[str, int] = {}
 
@@ -80,15 +94,17 @@ class Table:
         speed: per row the fastest moving obstacle's speed [m/s] (NaN: none).
     """
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._labels = _Codes()
         self._outcomes = _Codes()
         self._feasible = _Codes()
         self.numbers: list[int] = []
-        self._int = {k: array("q") for k in ("group", "variant", "episode", "start")}
-        self._small = {k: array("h") for k in ("outcome", "feasible")}
-        self._metric = {k: array("d") for k in METRICS}
-        self._speed = array("d")
+        # int32 episodes and starts, int16 codes (variants < 1000), float64 for the metrics
+        # of EXACT, float32 for the rest: about 80 bytes a row
+        self._int = {k: array("i") for k in ("episode", "start")}
+        self._small = {k: array("h") for k in ("group", "variant", "outcome", "feasible")}
+        self._metric = {k: array("d" if k in EXACT else "f") for k in METRICS}
+        self._speed = array("f")
         self._frozen: dict[str, np.ndarray] | None = None
 
     # -- filling ---------------------------------------------------------------------------
@@ -101,13 +117,13 @@ class Table:
         g = self._labels(str(label))
         if g == len(self.numbers):
             self.numbers.append(int(get("variant")))
-        i = self._int
-        i["group"].append(g)
-        i["variant"].append(int(get("variant")))
+        i, s = self._int, self._small
+        s["group"].append(g)
+        s["variant"].append(int(get("variant")))
         i["episode"].append(int(get("episode")))
         i["start"].append(int(get("start_index") or 0))
-        self._small["outcome"].append(self._outcomes(str(get("outcome"))))
-        self._small["feasible"].append(self._feasible(str(get("feasible") or "")))
+        s["outcome"].append(self._outcomes(str(get("outcome"))))
+        s["feasible"].append(self._feasible(str(get("feasible") or "")))
         for k, a in self._metric.items():
             a.append(_float(get(k)))
 
@@ -143,7 +159,7 @@ class Table:
                     raise ApfMjValueError(f"row {n}: no {k!r} (a row of episodes.csv has it)")
             try:
                 t.add(lambda k, r=r: r.get(k, ""))
-            except (TypeError, ValueError) as exc:
+            except (TypeError, ValueError, OverflowError) as exc:
                 raise ApfMjValueError(f"row {n}: variant, episode and start_index: {exc}") from None
             speeds = [_float(v) for k, v in r.items() if _is_speed(str(k))]
             speeds = [v for v in speeds if not math.isnan(v)]
@@ -160,8 +176,9 @@ class Table:
             for g in range(len(t.labels)):
                 if remap[g] == len(out.numbers):
                     out.numbers.append(t.numbers[g])
-            out._int["group"].extend(remap[c["group"]].tolist())
-            for k in ("variant", "episode", "start"):
+            out._small["group"].extend(remap[c["group"]].tolist())
+            out._small["variant"].extend(c["variant"].tolist())
+            for k in ("episode", "start"):
                 out._int[k].extend(c[k].tolist())
             for k, codes, names in (
                 ("outcome", out._outcomes, t.outcomes),
@@ -196,15 +213,10 @@ class Table:
     def columns(self) -> dict[str, np.ndarray]:
         """The columns as arrays (views of the filled buffers: no copy)."""
         if self._frozen is None:
-            c: dict[str, np.ndarray] = {
-                k: np.frombuffer(a, np.int64) if len(a) else np.zeros(0, np.int64)
-                for k, a in self._int.items()
-            }
-            for k, a in self._small.items():
-                c[k] = np.frombuffer(a, np.int16) if len(a) else np.zeros(0, np.int16)
-            for k, a in self._metric.items():
-                c[k] = np.frombuffer(a, np.float64) if len(a) else np.zeros(0)
-            c["speed"] = np.frombuffer(self._speed, np.float64) if len(self._speed) else np.zeros(0)
+            c: dict[str, np.ndarray] = {k: _view(a) for k, a in self._int.items()}
+            c.update({k: _view(a) for k, a in self._small.items()})
+            c.update({k: _view(a) for k, a in self._metric.items()})
+            c["speed"] = _view(self._speed)
             self._frozen = c
         return self._frozen
 
