@@ -79,6 +79,7 @@ def _parse_overrides(items) -> dict:
     import sys
 
     from .errors import ScenarioError
+    from .scenario import MAX_NESTING, deep_key_fault
 
     if sys.version_info >= (3, 11):
         import tomllib
@@ -93,6 +94,11 @@ def _parse_overrides(items) -> dict:
         if raw.strip() in _PYTHON_BOOLS:
             out[key.strip()] = _PYTHON_BOOLS[raw.strip()]
             continue
+        if deep_key_fault(raw):  # before the parser, which builds every level (1.7 GB)
+            raise ApfMjError(
+                f"--set {key.strip()[:100]}: expected a TOML value nested at most "
+                f"{MAX_NESTING} deep"
+            )
         try:
             out[key.strip()] = tomllib.loads(f"v = {raw}")["v"]
         except tomllib.TOMLDecodeError:
@@ -259,6 +265,10 @@ def _log_to_stderr() -> None:
     class CliHandler(logging.StreamHandler):
         _apf_mj_cli = True  # one such handler, however often the commands run in a process
 
+        def emit(self, record) -> None:
+            self.stream = sys.stderr  # the stderr of now (a caller may have replaced it)
+            super().emit(record)
+
     logger = logging.getLogger("apf_mj")
     if not any(getattr(h, "_apf_mj_cli", False) for h in logger.handlers):
         h = CliHandler(sys.stderr)
@@ -346,6 +356,8 @@ def _print_summary(summary: dict) -> None:
 
 def _cmd_report(args) -> int:
     from .report import write_report
+
+    _log_to_stderr()
 
     summary = write_report(args.dir, plots=not args.no_plots)
     _print_summary(summary)

@@ -757,11 +757,26 @@ def nesting_depth(value: Any, limit: int = MAX_NESTING) -> int:
     return deepest
 
 
+#: A dotted key of more than MAX_NESTING parts (bare or quoted): found in the text *before* the
+#: TOML parser runs, since tomllib builds every level of such a key (one 20,000 levels deep, a
+#: 40 kB file, took 1.7 GB and 7 s before the nesting check could refuse it).
+_DEEP_KEY = re.compile(
+    r"""(?:(?:[A-Za-z0-9_-]+|"[^"\n]*"|'[^'\n]*')[ \t]*\.[ \t]*)"""
+    + f"{{{MAX_NESTING + 1}}}"
+)
+
+
+def deep_key_fault(text: str) -> bool:
+    """Whether ``text`` (TOML) holds a dotted key nested deeper than :data:`MAX_NESTING`."""
+    return "." in text and _DEEP_KEY.search(text) is not None
+
+
+_TOO_DEEP = f"tables and arrays nested at most {MAX_NESTING} deep (they nest deeper)"
+
+
 def _nesting_fault(value: Any, where: str | Path | None, key: str) -> None:
     if nesting_depth(value) > MAX_NESTING:
-        raise ScenarioError(
-            where, key, f"tables and arrays nested at most {MAX_NESTING} deep (they nest deeper)"
-        )
+        raise ScenarioError(where, key, _TOO_DEEP)
 
 
 def read_toml(path: str | Path) -> dict:
@@ -773,7 +788,10 @@ def read_toml(path: str | Path) -> dict:
     p = Path(path)
     raw = read_input_bytes(p, limit=MAX_FILE_SIZE)
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
+        if deep_key_fault(text):
+            raise ScenarioError(p, "(syntax)", _TOO_DEEP)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(p, "(syntax)", f"valid TOML ({exc})") from None
     except UnicodeDecodeError:

@@ -343,3 +343,41 @@ def test_the_cli_never_tracebacks_on_a_link_in_the_folder(two, tmp_path):
     )
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert victim.read_text() == "precious\n"
+
+
+def test_read_rows_of_a_missing_path_is_an_error(tmp_path):
+    with pytest.raises(ApfMjError, match="no such file"):
+        read_rows(tmp_path / "no_such_folder")
+    with pytest.raises(TypeError):
+        read_rows(3)
+
+
+def test_report_notes_are_prefixed_lines(two, tmp_path, capsys):
+    """Every stderr line of a report of a damaged folder is an apf-mj line (notes, then the
+    error), so scripts can tell them apart."""
+    d = _copy(two, tmp_path)
+    shutil.copy(d / "b" / CSV_NAME, d / "a" / CSV_NAME)
+    assert main(["report", str(d / "a"), "--no-plots"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines[-1].startswith("apf-mj: error: ") and "no episodes to report" in lines[-1]
+    assert len(lines) > 1 and all(x.startswith("apf-mj: note: ") for x in lines[:-1])
+
+
+def test_a_dotted_key_too_deep_is_refused_before_the_parser(tmp_path, monkeypatch):
+    """tomllib builds every level of a dotted key (20,000 levels: 1.7 GB): the text is checked
+    first, so the parser never sees it."""
+    import tomllib
+
+    from apf_mj.errors import ScenarioError
+    from apf_mj.scenario import read_toml
+
+    p = tmp_path / "deep.toml"
+    p.write_text("a." * 20000 + "a = 1\n")
+
+    def parser_called(*a, **k):
+        raise AssertionError("the parser ran")
+
+    monkeypatch.setattr(tomllib, "loads", parser_called)
+    with pytest.raises(ScenarioError, match="nested at most 32 deep"):
+        read_toml(p)
+    assert main(["run", "paper_sphere", "--kinematic", "--set", "x={" + "a." * 40 + "a=1}"]) == 2

@@ -142,7 +142,7 @@ def test_a_driver_killed_on_the_cluster_resumes(cluster, sweep_dir, reference, t
     log = open(tmp_path / "killed.log", "w")  # noqa: SIM115 - closed below
     proc = subprocess.Popen(cmd, cwd=cwd, env=_env(), stdout=log, stderr=log)
     deadline = time.time() + 60
-    while time.time() < deadline and proc.poll() is None and len(read_rows(csv_path)) < 4:
+    while time.time() < deadline and proc.poll() is None and len(scan(csv_path).rows) < 4:
         time.sleep(0.01)
     assert proc.poll() is None, (tmp_path / "killed.log").read_text()
     os.kill(proc.pid, signal.SIGKILL)
@@ -175,7 +175,7 @@ def test_a_worker_with_other_code_stops_the_sweep(cluster, sweep_dir, tmp_path, 
             progress=False,
         )
     assert str(ROOT / "apf_mj") in str(exc.value) and "--ray-ship-package" in str(exc.value)
-    assert read_rows(tmp_path / "out" / CSV_NAME) == []
+    assert scan(tmp_path / "out" / CSV_NAME).rows == []  # nothing written
 
 
 def test_a_worker_without_apf_mj_stops_the_sweep(cluster, sweep_dir, tmp_path, monkeypatch):
@@ -201,7 +201,7 @@ def test_a_worker_without_apf_mj_stops_the_sweep(cluster, sweep_dir, tmp_path, m
             )
     finally:
         ray.shutdown()
-    assert read_rows(tmp_path / "out" / CSV_NAME) == []
+    assert scan(tmp_path / "out" / CSV_NAME).rows == []  # nothing written
 
 
 def test_ray_ship_package(cluster, sweep_dir, reference, tmp_path, monkeypatch):

@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ApfMjError
+from ..errors import ApfMjError, ApfMjTypeError
 from ..outputs import check_output, open_append, open_read, resolve_folder, write_atomic
 
 __all__ = [
@@ -610,7 +610,9 @@ def read_rows(path: str | Path) -> list[dict]:
         ix, _ = read_folder(p, collector=lambda header: cells.append)
         return [dict(zip(ix.header or [], c)) for c, k in zip(cells, ix.kept) if k]
     if not isinstance(path, (str, os.PathLike)):
-        raise ApfMjError(f"read_rows: expected a path, got {type(path).__name__}")
+        raise ApfMjTypeError(f"read_rows: expected a path, got {type(path).__name__}")
+    if not os.path.lexists(p):
+        raise ApfMjError(f"read_rows: {p}: no such file or folder")
     return scan(p).rows
 
 
