@@ -60,6 +60,14 @@ Choices where the paper is silent or does not work as printed (also in the READM
 * The floor (absent from the paper's scenes) repels links 2-n like an obstacle
   (``avoid_floor``), with the same gain and its own, shorter influence distance
   (``floor_influence_distance``): the Table 3 goal holds the flange 9 cm above the floor.
+* Subgoal mode (apf-guided, :mod:`apf_mj.planners.guided`: not in the paper): after
+  :meth:`APFPlanner.set_subgoal` ``(q_w)`` the attraction is the joint-space
+  T_att = k_j (q_w - q) (``guided_k_att_joint``) in place of Eqs. (8)-(11)'s J^T [F; M]; the
+  repulsion, its weights, the joint-limit term and the escape are the paper's, but the steps are
+  full (s = 1) and the repulsion is not faded (the goal errors say nothing about the distance
+  to q_w), and a redundant arm gets no null-space term (it would move the joints off the path).
+  The goal test and the escape force stay Cartesian: a TCP within the tolerances holds, and an
+  escape acts at the TCP with escape_gain |F_att| (F_att of Eq. 8).
 """
 
 from __future__ import annotations
@@ -68,6 +76,7 @@ import mujoco
 import numpy as np
 
 from ..attraction import attraction
+from ..checks import check_vector
 from ..clearance import CapsuleSamples
 from ..fields import MIN_CLEARANCE
 from ..joint_limits import joint_limit_torque, null_space_project
@@ -117,9 +126,28 @@ class APFPlanner:
         self.samples = CapsuleSamples(self.kin, settings.sample_spacing)
         self.self_pairs = SelfPairs(self.kin, settings.self_collision)
         self._links = np.arange(1, n + 1)
+        self._subgoal: np.ndarray | None = None  # q_w of the subgoal mode (None: Eqs. 8-11)
         self.reset(np.zeros(n))
 
     # -------------------------------------------------------------------------------------
+    def set_subgoal(self, q_subgoal) -> None:
+        """Attract the joints toward ``q_subgoal`` [rad], shape (njoints,) (apf-guided's
+        waypoints), instead of the flange goal, from the next step on: T_att = k_j (q_w - q)
+        in place of Eqs. (8)-(11), full steps, no fade, no null-space term (the module
+        docstring). None: back to the Cartesian goal. The escape state and the local-minimum
+        window carry over either way."""
+        if q_subgoal is None:
+            self._subgoal = None
+            return
+        q_w = check_vector(q_subgoal, "q_subgoal", self.robot.njoints, " [rad]")
+        self._subgoal = q_w.copy()
+
+    def cancel_escape(self) -> None:
+        """Stop the escape force now (apf-guided follows a global path instead). The escape
+        count and the local-minimum window stay as they are (an escape that runs out clears
+        the window; a cancelled one leaves that to the caller)."""
+        self._escape_left = 0
+
     def set_goal(self, goal) -> None:
         """Plan toward ``goal`` (a :class:`~apf_mj.pose.Pose` of the TCP) from the next step on."""
         self.goal_pos = np.asarray(goal.position, dtype=float)
@@ -148,6 +176,7 @@ class APFPlanner:
         )
         self._escape_left = 0
         self._escape_dir = np.zeros(3)
+        self._subgoal = None
         self.local_minima = 0
         self.escapes = 0
         self.steps = 0
@@ -294,13 +323,19 @@ class APFPlanner:
                 )
                 ** 2
             )
+        t_att = att.torque  # Eq. (11): J^T [F; M]
+        subgoal = self._subgoal
+        if subgoal is not None:  # apf-guided's waypoint q_w: a joint-space attraction
+            t_att = s.guided_k_att_joint * (subgoal - self.q)
+            scale = 1.0  # full steps and the full repulsion (no goal fade) along the path
+            fade = 1.0
         z = alpha_rep * t_rep + t_lim  # the secondary terms (see the module docstring)
         z_m = alpha_rep * t_mov  # the moving obstacles': never faded
         moving = bool(mov.any())
         ns = np.zeros(n)  # not faded near the goal: it does not move the TCP
-        if n > 6 and s.null_space_gain > 0:
+        if n > 6 and s.null_space_gain > 0 and subgoal is None:
             ns = null_space_project(jac_flange, z + z_m if moving else z)
-        torque = att.torque + fade * z + s.null_space_gain * ns  # Eq. (14), alpha_att = 1
+        torque = t_att + fade * z + s.null_space_gain * ns  # Eq. (14), alpha_att = 1
         if moving:  # the moving repulsion's share of the torque sets the step at least
             n0, nm = float(np.sqrt(torque @ torque)), float(np.sqrt(z_m @ z_m))
             torque = torque + z_m

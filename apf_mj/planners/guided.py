@@ -40,6 +40,7 @@ from ..global_planning.oracle import START_IN_COLLISION, Feasibility, goal_confi
 from ..global_planning.validity import ValidityChecker
 from ..kinematics import Kinematics
 from ..settings import PlannerSettings
+from .apf import APFPlanner
 from .base import StepInfo
 from .compiled import FastAPFPlanner
 
@@ -82,7 +83,15 @@ class GuidedAPFPlanner:
 
     def __init__(self, model: mujoco.MjModel, obstacles, goal, settings: PlannerSettings):
         self.settings = settings
-        self.apf = FastAPFPlanner(model, obstacles, goal, replace(settings, algorithm="apf"))
+        # the APF layer in the implementation asked for, as make_planner picks it for "apf"
+        from .. import kernels
+
+        apf_settings = replace(settings, algorithm="apf")
+        self.apf: APFPlanner | FastAPFPlanner
+        if settings.implementation == "fast" and kernels.available():
+            self.apf = FastAPFPlanner(model, obstacles, goal, apf_settings)
+        else:  # "reference": the numpy twin (tests/test_subgoal_twin.py)
+            self.apf = APFPlanner(model, obstacles, goal, apf_settings)
         kin = Kinematics(model)
         self._kin = kin
         self._stale = False
