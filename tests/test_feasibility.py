@@ -65,8 +65,9 @@ def _mujoco_clearance(model, data, pairs) -> float:
 def test_the_checker_never_calls_free_what_mujoco_finds_within_the_margin(name):
     """At a few hundred random configurations near the obstacles that the checker calls free,
     MuJoCo's own distance between every robot capsule and every obstacle geom (and the floor,
-    links 2..n) is at least the margin; the checker's bound never exceeds the exact analytic
-    clearance nor MuJoCo's."""
+    links 2..n) is at least the margin; the checker's clearance is MuJoCo's (to 1e-6 m: the
+    checker is exact in MuJoCo's geometry, tests/test_validity_exact.py) and never exceeds the
+    exact analytic clearance (MuJoCo's geometry contains the analytic solid)."""
     sc = load_scenario(name)
     scene = build_scene(sc)
     model = scene.model
@@ -81,7 +82,7 @@ def test_the_checker_never_calls_free_what_mujoco_finds_within_the_margin(name):
     rng = np.random.default_rng(7)
     free = near = 0
     for _ in range(20000):
-        if free >= 300:
+        if free >= 400:
             break
         c = centres[rng.integers(2)]
         q = np.clip(c + rng.normal(0.0, 0.4, 6), checker.q_min, checker.q_max)
@@ -93,14 +94,14 @@ def test_the_checker_never_calls_free_what_mujoco_finds_within_the_margin(name):
         mj = _mujoco_clearance(model, data, pairs)
         kin.update(q)
         exact = capsule_clearances(kin, sc.obstacles).min()
-        assert bound <= mj + 1e-9 and bound <= exact + 1e-9
+        assert abs(bound - mj) <= 1e-6 and bound <= exact + 1e-6
         if checker.is_valid(q):
             free += 1
             near += bound < margin + 0.01
             assert mj >= margin, (q, mj)
         else:  # near an obstacle, or folded onto itself
             assert bound < margin or checker.self_clearance(q) < checker.self_margin
-    assert free >= 300 and near >= 100  # many of them close to the margin
+    assert free >= 400 and near >= 100  # many of them close to the margin
 
 
 def test_the_checker_rejects_joint_ranges_and_counts_checks():

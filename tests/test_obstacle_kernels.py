@@ -4,7 +4,8 @@ For every kind of :data:`apf_mj.obstacles.ALL_KINDS`: ``DISTANCE_KERNEL`` equals
 :meth:`~apf_mj.obstacles.Obstacle.distance` and ``NORMAL_KERNEL`` equals
 :meth:`~apf_mj.obstacles.Obstacle.normals` at random obstacles and points (property-based,
 derandomised), and the normal is the finite-difference gradient of the distance away from its
-kinks. Also the literal gantry field's kernel against :class:`LiteralGantryField`.
+kinks; ``CAPSULE_KERNEL`` equals ``mujoco.mj_geomDistance`` between one capsule and the kind's
+MuJoCo geometry. Also the literal gantry field's kernel against :class:`LiteralGantryField`.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -122,7 +124,7 @@ def test_declarations(kind):
         for other in p.excludes:
             assert kind.param(other).excludes == (p.name,)
     assert 0 < len(kind.PACK) <= MAX_PACK and len(set(kind.PACK)) == len(kind.PACK)
-    for k in (kind.DISTANCE_KERNEL, kind.NORMAL_KERNEL):
+    for k in (kind.DISTANCE_KERNEL, kind.NORMAL_KERNEL, kind.CAPSULE_KERNEL):
         assert hasattr(k, "py_func"), "a numba dispatcher"
         assert type(k._cache).__name__ != "NullCache", "compiled with cache=True"
 
@@ -220,3 +222,67 @@ def test_literal_force_kernel_equals_the_literal_field(data):
     got = np.full(3, np.nan)
     literal_force(g.pack(), *map(float, p), radius, k_rep, got)
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# The exact capsule clearance to the MuJoCo geometry (CAPSULE_KERNEL) against mj_geomDistance.
+@st.composite
+def mujoco_obstacles(draw, kind):
+    """An obstacle of ``kind``; a gantry with any number of sector prisms and a tilted axis."""
+    if kind is Gantry:
+        g = draw(gantries())
+        return dataclasses.replace(g, segments=draw(st.sampled_from([3, 4, 7, 32, 101, 256])))
+    return draw(OBSTACLES[kind])
+
+
+def _one_capsule_scene(obs, a, b, radius):
+    """A model of one static capsule (axis a-b) and ``obs``'s MuJoCo geometry; (model, the
+    capsule geom, the obstacle's geoms)."""
+    spec = mujoco.MjSpec()
+    spec.worldbody.add_geom(
+        name="capsule",
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[*map(float, a), *map(float, b)],
+        size=[radius, 0.0, 0.0],
+    )
+    if isinstance(obs, Floor):
+        spec.worldbody.add_geom(
+            name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], pos=[0, 0, obs.height]
+        )
+    else:
+        obs.add_to_spec(spec, "obstacle")
+    m = spec.compile()
+    cap = m.geom("capsule").id
+    return m, cap, [g for g in range(m.ngeom) if g != cap]
+
+
+@pytest.mark.parametrize("kind", ALL_KINDS, ids=lambda k: k.__name__)
+@given(data=st.data())
+@PROPERTY
+def test_capsule_kernel_equals_mujoco_geom_distance(kind, data):
+    """One capsule near one obstacle: the kernel is MuJoCo's distance to 1e-6 m where they are
+    apart (MuJoCo's mesh vertices are float32), <= 0 where MuJoCo finds them overlapping; with
+    a finite cull it decides clearance >= cull as the exact value does."""
+    obs = data.draw(mujoco_obstacles(kind))
+    centre = np.asarray(getattr(obs, "center", (0.0, 0.0, obs.height if kind is Floor else 0)))
+    mid = centre + np.asarray(data.draw(st.tuples(*[st.floats(-1.2, 1.2)] * 3)))
+    axis = np.asarray(data.draw(vec3.filter(lambda v: max(abs(x) for x in v) > 0.05)))
+    half = data.draw(st.floats(0.005, 0.4))
+    radius = data.draw(st.floats(0.005, 0.1))
+    a = mid - half * axis / np.linalg.norm(axis)
+    b = mid + half * axis / np.linalg.norm(axis)
+    m, cap, geoms = _one_capsule_scene(obs, a, b, radius)
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    distmax = 3.0
+    mj = min(mujoco.mj_geomDistance(m, d, cap, g, distmax, None) for g in geoms)
+    prm = obs.pack()
+    ours = kind.CAPSULE_KERNEL(prm, *map(float, a), *map(float, b), radius, math.inf)
+    if mj < 0.0:
+        assert ours < 1e-6
+    elif mj < distmax:
+        assert ours == pytest.approx(mj, abs=1e-6)
+    for cull in (ours - 1e-3, ours + 1e-3, 0.02):
+        v = kind.CAPSULE_KERNEL(prm, *map(float, a), *map(float, b), radius, cull)
+        assert (v >= cull) == (ours >= cull)
+        assert (cull <= v <= ours) if ours >= cull else (ours <= v < cull)

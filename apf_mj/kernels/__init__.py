@@ -58,8 +58,9 @@ def _drop_stale_cache() -> None:
     """Delete this package's numba cache when the registry or a kernel it calls changed.
 
     Numba checks only the source file of the function it caches, but :mod:`.geometry` and
-    :mod:`.step` call kernels defined in other files (each obstacle kind's, the literal gantry
-    field's, and this package's other modules): the stamp is those files' names, sizes and
+    :mod:`.step` call kernels defined in other files (each obstacle kind's, the shared convex
+    distances of :mod:`apf_mj.obstacles.convex`, the literal gantry field's, and this package's
+    other modules): the stamp is those files' names, sizes and
     modification times.
     """
     import inspect
@@ -67,9 +68,11 @@ def _drop_stale_cache() -> None:
     from ..fields import gantry as gantry_field
     from ..obstacles import ALL_KINDS
     from ..obstacles import base as obstacle_base
+    from ..obstacles import convex as obstacle_convex
 
     files = {inspect.getfile(k) for k in ALL_KINDS}
     files |= {inspect.getfile(gantry_field), inspect.getfile(obstacle_base)}
+    files |= {inspect.getfile(obstacle_convex)}
     # ... and this package's own files: step.py inlines kernels of the others
     files |= {str(p) for p in Path(__file__).parent.glob("*.py")}
     parts = [f"{k.__module__}.{k.__qualname__}" for k in ALL_KINDS]

@@ -1,5 +1,5 @@
 """Compiled obstacle geometry: signed distance, outward normal and the exact capsule distance of
-every registered obstacle kind.
+every registered obstacle kind, and the exact capsule clearance to its MuJoCo geometry.
 
 Each kind's own file (``apf_mj/obstacles/<kind>.py``) holds its kernels, ``distance(prm, x, y,
 z)`` and ``normal(prm, x, y, z, out)``, on its packed parameters (``Kind.pack()``, slots named in
@@ -19,13 +19,14 @@ from numba import literal_unroll
 from ..obstacles import ALL_KINDS
 from . import njit
 
-__all__ = ["KIND_INDEX", "capsule_distance", "distance", "normal"]
+__all__ = ["KIND_INDEX", "capsule_clearance", "capsule_distance", "distance", "normal"]
 
 #: Kind index of each registered obstacle class (its position in ALL_KINDS).
 KIND_INDEX = {cls: i for i, cls in enumerate(ALL_KINDS)}
 
 _DISTANCES = tuple(k.DISTANCE_KERNEL for k in ALL_KINDS)
 _NORMALS = tuple(k.NORMAL_KERNEL for k in ALL_KINDS)
+_CAPSULES = tuple(k.CAPSULE_KERNEL for k in ALL_KINDS)
 _INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0  # 1 / golden ratio
 
 
@@ -49,6 +50,22 @@ def normal(kind, prm, x, y, z, out):
         if i == kind:
             f(prm, x, y, z, out)
         i += 1
+
+
+@njit
+def capsule_clearance(kind, prm, ax, ay, az, bx, by, bz, radius, cull):
+    """Exact clearance [m] of the capsule (axis a-b, ``radius``) to the MuJoCo geometry of the
+    obstacle of kind ``kind`` (its ``CAPSULE_KERNEL``; what ``mujoco.mj_geomDistance``
+    measures), <= 0 when they overlap. With a finite ``cull``, below it it may return any value
+    in [clearance, cull), at or above it any in [cull, clearance]; ``cull = inf``: the
+    clearance itself."""
+    i = 0
+    out = math.nan
+    for f in literal_unroll(_CAPSULES):
+        if i == kind:
+            out = f(prm, ax, ay, az, bx, by, bz, radius, cull)
+        i += 1
+    return out
 
 
 @njit

@@ -25,7 +25,7 @@ __all__ = [
 ]
 
 #: Floats of an obstacle's packed parameters (each kind names its slots in ``PACK``).
-PACK_SIZE = 16
+PACK_SIZE = 26
 #: Most joints of an arm the STATE record holds a joint-space subgoal for.
 MAX_JOINTS = 8
 

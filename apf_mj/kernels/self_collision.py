@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from ..obstacles.convex import PARALLEL as _PARALLEL
+from ..obstacles.convex import segment_distance, segment_params
 from . import njit
 from .kinematics import add_point_torque
 from .profile import magnitude
@@ -26,52 +28,26 @@ from .profile import magnitude
 __all__ = ["PARALLEL", "segment_closest", "self_clearance", "self_repel"]
 
 #: Segments whose directions' sin^2 of angle is below this count as parallel.
-PARALLEL = 1e-10
+PARALLEL = _PARALLEL
 
 
 @njit
 def segment_closest(a0, a1, b0, b1, pa, pb):
     """Closest points pa on segment a0-a1 and pb on b0-b1 (written into pa, pb); returns their
-    distance [m]. Ericson, Real-Time Collision Detection (2005), section 5.1.9, except for
+    distance [m]. Ericson, Real-Time Collision Detection (2005), section 5.1.9
+    (:func:`apf_mj.obstacles.convex.segment_params`, on scalars: no temporaries), except for
     (nearly) parallel segments (sin^2 of their angle below :data:`PARALLEL`), where the closest
     points are not unique: pa is then the middle of the stretch of a0-a1 that faces b0-b1 (or
     its end nearest to it), so the point the force acts on does not jump with rounding."""
-    d1 = a1 - a0
-    d2 = b1 - b0
-    r = a0 - b0
-    a = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
-    e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2]
-    f = d2[0] * r[0] + d2[1] * r[1] + d2[2] * r[2]
-    eps = 1e-15
-    if a <= eps and e <= eps:
-        s = t = 0.0
-    elif a <= eps:
-        s = 0.0
-        t = min(max(f / e, 0.0), 1.0)
-    else:
-        c = d1[0] * r[0] + d1[1] * r[1] + d1[2] * r[2]
-        if e <= eps:
-            t = 0.0
-            s = min(max(-c / a, 0.0), 1.0)
-        else:
-            b = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2]
-            denom = a * e - b * b
-            if denom > PARALLEL * a * e:
-                s = min(max((b * f - c * e) / denom, 0.0), 1.0)
-            else:  # parallel: the middle of b's projection onto a, within a
-                s0, s1 = -c / a, (b - c) / a  # b0, b1 projected onto a0 + s d1
-                lo, hi = max(min(s0, s1), 0.0), min(max(s0, s1), 1.0)
-                s = 0.5 * (lo + hi) if lo <= hi else (0.0 if hi < 0.0 else 1.0)
-            t = (b * s + f) / e
-            if t < 0.0:
-                t = 0.0
-                s = min(max(-c / a, 0.0), 1.0)
-            elif t > 1.0:
-                t = 1.0
-                s = min(max((b - c) / a, 0.0), 1.0)
-    for k in range(3):
-        pa[k] = a0[k] + s * d1[k]
-        pb[k] = b0[k] + t * d2[k]
+    s, t = segment_params(
+        a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], b0[0], b0[1], b0[2], b1[0], b1[1], b1[2]
+    )
+    pa[0] = a0[0] + s * (a1[0] - a0[0])
+    pa[1] = a0[1] + s * (a1[1] - a0[1])
+    pa[2] = a0[2] + s * (a1[2] - a0[2])
+    pb[0] = b0[0] + t * (b1[0] - b0[0])
+    pb[1] = b0[1] + t * (b1[1] - b0[1])
+    pb[2] = b0[2] + t * (b1[2] - b0[2])
     dx, dy, dz = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
@@ -80,13 +56,15 @@ def segment_closest(a0, a1, b0, b1, pa, pb):
 def self_clearance(pairs, ends):
     """Smallest surface clearance [m] over the self-collision ``pairs`` (a
     :data:`~apf_mj.kernels.layout.SELF_PAIR` array) with capsule axes ``ends`` (ncap, 2, 3);
-    inf when there are none."""
-    pa = np.empty(3)
-    pb = np.empty(3)
+    inf when there are none. Allocation-free (:func:`apf_mj.obstacles.convex.segment_distance`)."""
     low = np.inf
     for i in range(pairs.shape[0]):
         pr = pairs[i]
-        d = segment_closest(ends[pr.a, 0], ends[pr.a, 1], ends[pr.b, 0], ends[pr.b, 1], pa, pb)
+        a, b = ends[pr.a], ends[pr.b]
+        d = segment_distance(
+            a[0, 0], a[0, 1], a[0, 2], a[1, 0], a[1, 1], a[1, 2],
+            b[0, 0], b[0, 1], b[0, 2], b[1, 0], b[1, 1], b[1, 2],
+        )  # fmt: skip
         d -= pr.ra + pr.rb
         if d < low:
             low = d

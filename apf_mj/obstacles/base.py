@@ -20,7 +20,7 @@ a tuple of :class:`Param`), from which the scenario reader, the sweep ranges
 (``<param>_low``/``<param>_high``), the sweep's CSV columns and its range checks follow; its
 packed float64 parameters for the compiled planner (:meth:`Obstacle.pack`, slots named in
 :attr:`Obstacle.PACK`) and its numba kernels on them (:attr:`Obstacle.DISTANCE_KERNEL`,
-:attr:`Obstacle.NORMAL_KERNEL`).
+:attr:`Obstacle.NORMAL_KERNEL`, :attr:`Obstacle.CAPSULE_KERNEL`).
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ MAX_SIZE = 100.0
 #: Largest |angle| [rad] of an obstacle's orientation (as of a scenario's poses): two turns.
 MAX_ANGLE = 4 * math.pi
 #: Most float64 slots of an obstacle's packed parameters (:meth:`Obstacle.pack`).
-MAX_PACK = 16
+MAX_PACK = 26
 
 #: What a parameter's value is, with its size: a point or a height [m] (1 or 3), a length or
 #: lengths [m] (1 or 3), a direction (3, not zero; normalised by the kind), ZYX Euler angles
@@ -189,6 +189,14 @@ class Obstacle(abc.ABC):
       the point to the surface (negative inside), on ``prm = self.pack()``;
     * ``NORMAL_KERNEL``: numba ``normal(prm, x, y, z, out)``, writes the outward unit gradient of
       that distance into ``out`` (3,) (a fixed direction where it is not unique);
+    * ``CAPSULE_KERNEL``: numba ``capsule_clearance(prm, ax, ay, az, bx, by, bz, radius, cull)``,
+      the exact clearance [m] of the capsule (axis a-b, ``radius``) to the kind's *MuJoCo*
+      geometry (:meth:`add_to_spec`; what ``mujoco.mj_geomDistance`` measures), <= 0 when they
+      overlap. That geometry must contain the analytic solid and lie within the kind's
+      ``chord_error`` (0 when absent) of it. With a finite ``cull`` a kernel may stop early:
+      when the clearance is below ``cull`` it may return any value in [clearance, cull), and
+      when it is at least ``cull``, any value in [cull, clearance]; ``cull = inf`` gives the
+      clearance itself (the validity checker, :mod:`apf_mj.kernels.validity`);
     * ``SWEEP_BETWEEN`` (optional): the name of a position parameter that a sweep may place at a
       fraction of the way from the start flange to the goal (``between_low``/``between_high``,
       ``offset``); None: the kind has no such placement.
@@ -199,6 +207,7 @@ class Obstacle(abc.ABC):
     PACK: ClassVar[tuple[str, ...]] = ()
     DISTANCE_KERNEL: ClassVar[Any] = None
     NORMAL_KERNEL: ClassVar[Any] = None
+    CAPSULE_KERNEL: ClassVar[Any] = None
     SWEEP_BETWEEN: ClassVar[str | None] = None
 
     @classmethod

@@ -44,8 +44,9 @@ from .base import (
     local_coordinates,
     to_world,
 )
+from .convex import prism_side, segment_prism
 
-__all__ = ["Box", "distance", "normal"]
+__all__ = ["Box", "capsule_clearance", "distance", "normal"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -87,6 +88,19 @@ def normal(prm, x, y, z, out):
     to_world(prm, gx, gy, gz, out)
 
 
+@kernel
+def capsule_clearance(prm, ax, ay, az, bx, by, bz, radius, cull):
+    """Exact clearance [m] of the capsule (axis a-b, ``radius``) to the box (MuJoCo's box geom is
+    the exact one): the axis in the box frame against the box as a prism
+    (:func:`~apf_mj.obstacles.convex.segment_prism`), minus the radius."""
+    hx, hy, hz = prm[12], prm[13], prm[14]
+    lax, lay, laz = local_coordinates(prm, ax, ay, az)
+    lbx, lby, lbz = local_coordinates(prm, bx, by, bz)
+    ex, ey, length = prism_side(-hx, hy, hx, hy)
+    d = segment_prism(lax, lay, laz, lbx, lby, lbz, -hx, hy, hx, hy, hz, ex, ey, length)
+    return d - radius
+
+
 @dataclass(frozen=True)
 class Box(Obstacle):
     """A solid box.
@@ -107,6 +121,7 @@ class Box(Obstacle):
     # Compiled kernels (module functions above; set before the methods of the same name).
     DISTANCE_KERNEL: ClassVar = staticmethod(distance)
     NORMAL_KERNEL: ClassVar = staticmethod(normal)
+    CAPSULE_KERNEL: ClassVar = staticmethod(capsule_clearance)
     KIND: ClassVar[str] = "box"
     PARAMS: ClassVar[tuple[Param, ...]] = (
         Param("center", 3, "m", "position", doc="centre", rangeable=True),

@@ -16,7 +16,7 @@ import numpy as np
 
 from .base import Obstacle, Param, as_points, check_capsule, kernel
 
-__all__ = ["Floor", "distance", "normal"]
+__all__ = ["Floor", "capsule_clearance", "distance", "normal"]
 
 
 # Compiled kernels on Floor.pack(): PACK = height.
@@ -33,6 +33,13 @@ def normal(prm, x, y, z, out):
     out[0], out[1], out[2] = 0.0, 0.0, 1.0
 
 
+@kernel
+def capsule_clearance(prm, ax, ay, az, bx, by, bz, radius, cull):
+    """Exact clearance [m] of the capsule (axis a-b, ``radius``) to the floor plane: its lower
+    end's height minus the radius."""
+    return min(az, bz) - prm[0] - radius
+
+
 @dataclass(frozen=True)
 class Floor(Obstacle):
     """The half-space z < ``height`` [m]. Not a scenario-file kind: the scene always has it."""
@@ -40,6 +47,7 @@ class Floor(Obstacle):
     # Compiled kernels (module functions above; set before the methods of the same name).
     DISTANCE_KERNEL: ClassVar = staticmethod(distance)
     NORMAL_KERNEL: ClassVar = staticmethod(normal)
+    CAPSULE_KERNEL: ClassVar = staticmethod(capsule_clearance)
     KIND: ClassVar[str] = "floor"
     PARAMS: ClassVar[tuple[Param, ...]] = (
         Param("height", 1, "m", "position", default=0.0, doc="height of the plane"),

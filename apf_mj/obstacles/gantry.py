@@ -49,14 +49,17 @@ from .base import (
     to_world,
 )
 from .base import golden_min as _golden_min
+from .convex import segment_prism, segment_prism_bound
 
-__all__ = ["Gantry", "distance", "normal"]
+__all__ = ["Gantry", "capsule_clearance", "distance", "normal"]
 
 
 # ---------------------------------------------------------------------------------------------
 # Compiled kernels on Gantry.pack(): PACK = centre (3), the rotation R row-major (9; its columns
-# are the local x, y, z axes in the world), bore radius, outer radius, half length, and the
-# rectangle's centre in r, (bore + outer) / 2.
+# are the local x, y, z axes in the world), bore radius, outer radius, half length, the
+# rectangle's centre in r, (bore + outer) / 2; then the MuJoCo ring: the number of sectors N,
+# cos and sin of 2 pi / N, sector 0's prism (x0, w0, x1, w1: Gantry.sector_vertices) and its
+# side's unit direction and length (convex.prism_side).
 @kernel
 def distance(prm, x, y, z):
     """Signed distance [m]: the meridian-plane distance to the rectangle [R, R_out] x [-L/2, L/2]
@@ -100,6 +103,44 @@ def normal(prm, x, y, z, out):
     to_world(prm, gr * ux, gr * uy, gz, out)
 
 
+@kernel
+def capsule_clearance(prm, ax, ay, az, bx, by, bz, radius, cull):
+    """Exact clearance [m] of the capsule (axis a-b, ``radius``) to the MuJoCo ring of sector
+    prisms (:meth:`Gantry.add_to_spec`): the axis in the gantry frame, turned into each
+    sector's frame (by -2 pi k / N about local z), against sector 0's prism
+    (:func:`~apf_mj.obstacles.convex.segment_prism`). A sector whose face-plane bound
+    (:func:`~apf_mj.obstacles.convex.segment_prism_bound`) is no nearer than the best so far or
+    than ``cull`` is skipped, and with a finite ``cull`` the first sector found nearer than it
+    is returned (the contract of ``CAPSULE_KERNEL``: exact with ``cull = inf``)."""
+    hz = prm[14]
+    n = int(prm[16])
+    cs, ss = prm[17], prm[18]
+    x0, w0, x1, w1 = prm[19], prm[20], prm[21], prm[22]
+    ex, ey, length = prm[23], prm[24], prm[25]
+    lax, lay, laz = local_coordinates(prm, ax, ay, az)
+    lbx, lby, lbz = local_coordinates(prm, bx, by, bz)
+    c, s = 1.0, 0.0  # cos and sin of sector k's angle 2 pi k / N
+    best = math.inf
+    skipped = math.inf  # the least bound of the sectors skipped for the cull
+    for _ in range(n):
+        # the axis turned by -2 pi k / N: x' = c x + s y, y' = -s x + c y
+        pax, pay = c * lax + s * lay, c * lay - s * lax
+        pbx, pby = c * lbx + s * lby, c * lby - s * lbx
+        low = segment_prism_bound(pax, pay, laz, pbx, pby, lbz, x0, w0, x1, hz, ex, ey) - radius
+        if low < best:
+            if low >= cull:
+                skipped = min(skipped, low)
+            else:
+                d = segment_prism(pax, pay, laz, pbx, pby, lbz, x0, w0, x1, w1, hz, ex, ey, length)
+                d -= radius
+                if d < best:
+                    best = d
+                    if best < cull < math.inf:
+                        return best
+        c, s = c * cs - s * ss, s * cs + c * ss
+    return min(best, skipped)
+
+
 @dataclass(frozen=True)
 class Gantry(Obstacle):
     """A hollow cylinder (CT/PET gantry) with its bore along ``axis``.
@@ -124,6 +165,7 @@ class Gantry(Obstacle):
     # Compiled kernels (module functions above; set before the methods of the same name).
     DISTANCE_KERNEL: ClassVar = staticmethod(distance)
     NORMAL_KERNEL: ClassVar = staticmethod(normal)
+    CAPSULE_KERNEL: ClassVar = staticmethod(capsule_clearance)
     #: Bounds of :attr:`segments` (256 prisms compile in a few milliseconds).
     MIN_SEGMENTS = 3
     MAX_SEGMENTS = 256
@@ -153,6 +195,16 @@ class Gantry(Obstacle):
         "outer_radius",
         "half_length",
         "mid_radius",
+        "segments",
+        "sector_step_cos",
+        "sector_step_sin",
+        "sector_x0",
+        "sector_w0",
+        "sector_x1",
+        "sector_w1",
+        "sector_side_x",
+        "sector_side_y",
+        "sector_side_length",
     )
 
     center: tuple[float, float, float]
@@ -230,6 +282,10 @@ class Gantry(Obstacle):
 
     def pack(self) -> np.ndarray:
         """The kernels' parameters (slots named in :attr:`PACK`)."""
+        v = self.sector_vertices()  # inner(-), inner(+), outer(-), outer(+) at z = -L/2, ...
+        x0, w0, x1, w1 = v[1, 0], v[1, 1], v[3, 0], v[3, 1]
+        length = math.hypot(x1 - x0, w1 - w0)
+        step = 2.0 * math.pi / self.segments
         return np.array(
             [
                 *self.center,
@@ -238,6 +294,16 @@ class Gantry(Obstacle):
                 self.outer_radius,
                 0.5 * self.length,
                 0.5 * (self.bore_radius + self.outer_radius),
+                self.segments,
+                math.cos(step),
+                math.sin(step),
+                x0,
+                w0,
+                x1,
+                w1,
+                (x1 - x0) / length,
+                (w1 - w0) / length,
+                length,
             ],
             dtype=float,
         )

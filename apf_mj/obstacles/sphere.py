@@ -22,8 +22,9 @@ from .base import (
     check_vec3,
     kernel,
 )
+from .convex import segment_point_distance
 
-__all__ = ["Sphere", "distance", "normal"]
+__all__ = ["Sphere", "capsule_clearance", "distance", "normal"]
 
 
 # Compiled kernels on Sphere.pack(): PACK = centre (3), radius.
@@ -47,6 +48,13 @@ def normal(prm, x, y, z, out):
         out[0], out[1], out[2] = 1.0, 0.0, 0.0
 
 
+@kernel
+def capsule_clearance(prm, ax, ay, az, bx, by, bz, radius, cull):
+    """Exact clearance [m] of the capsule (axis a-b, ``radius``) to the sphere (MuJoCo's sphere
+    geom is the exact one): the centre's distance to the axis minus both radii."""
+    return segment_point_distance(ax, ay, az, bx, by, bz, prm[0], prm[1], prm[2]) - prm[3] - radius
+
+
 @dataclass(frozen=True)
 class Sphere(Obstacle):
     """A solid sphere.
@@ -64,6 +72,7 @@ class Sphere(Obstacle):
     # Compiled kernels (module functions above; set before the methods of the same name).
     DISTANCE_KERNEL: ClassVar = staticmethod(distance)
     NORMAL_KERNEL: ClassVar = staticmethod(normal)
+    CAPSULE_KERNEL: ClassVar = staticmethod(capsule_clearance)
     KIND: ClassVar[str] = "sphere"
     PARAMS: ClassVar[tuple[Param, ...]] = (
         Param("center", 3, "m", "position", doc="centre", rangeable=True),
