@@ -104,40 +104,65 @@ def normal(prm, x, y, z, out):
 
 
 @kernel
+def _sector(lax, lay, laz, lbx, lby, lbz, c, s, prm, radius, cull, best, skipped):
+    """One sector (its angle's cosine c and sine s) of :func:`capsule_clearance`: the axis a-b
+    (gantry frame) turned by minus its angle against sector 0's prism; (best, skipped)."""
+    hz = prm[14]
+    x0, w0, x1, w1 = prm[19], prm[20], prm[21], prm[22]
+    ex, ey, length = prm[23], prm[24], prm[25]
+    # x' = c x + s y, y' = -s x + c y
+    pax, pay = c * lax + s * lay, c * lay - s * lax
+    pbx, pby = c * lbx + s * lby, c * lby - s * lbx
+    low = segment_prism_bound(pax, pay, laz, pbx, pby, lbz, x0, w0, x1, hz, ex, ey) - radius
+    if low < best:
+        if low >= cull:
+            skipped = min(skipped, low)
+        else:
+            d = segment_prism(pax, pay, laz, pbx, pby, lbz, x0, w0, x1, w1, hz, ex, ey, length)
+            best = min(best, d - radius)
+    return best, skipped
+
+
+@kernel
 def capsule_clearance(prm, ax, ay, az, bx, by, bz, radius, cull):
     """Exact clearance [m] of the capsule (axis a-b, ``radius``) to the MuJoCo ring of sector
     prisms (:meth:`Gantry.add_to_spec`): the axis in the gantry frame, turned into each
     sector's frame (by -2 pi k / N about local z), against sector 0's prism
-    (:func:`~apf_mj.obstacles.convex.segment_prism`). A sector whose face-plane bound
-    (:func:`~apf_mj.obstacles.convex.segment_prism_bound`) is no nearer than the best so far or
-    than ``cull`` is skipped, and with a finite ``cull`` the first sector found nearer than it
-    is returned (the contract of ``CAPSULE_KERNEL``: exact with ``cull = inf``)."""
-    hz = prm[14]
+    (:func:`~apf_mj.obstacles.convex.segment_prism`). The sectors are visited outward from the
+    one facing the axis's middle, so the nearest is usually found first; a sector whose
+    face-plane bound (:func:`~apf_mj.obstacles.convex.segment_prism_bound`) is no nearer than
+    the best so far or than ``cull`` is skipped, and with a finite ``cull`` the first sector
+    found nearer than it is returned (the contract of ``CAPSULE_KERNEL``: exact with
+    ``cull = inf``)."""
     n = int(prm[16])
     cs, ss = prm[17], prm[18]
-    x0, w0, x1, w1 = prm[19], prm[20], prm[21], prm[22]
-    ex, ey, length = prm[23], prm[24], prm[25]
     lax, lay, laz = local_coordinates(prm, ax, ay, az)
     lbx, lby, lbz = local_coordinates(prm, bx, by, bz)
-    c, s = 1.0, 0.0  # cos and sin of sector k's angle 2 pi k / N
-    best = math.inf
-    skipped = math.inf  # the least bound of the sectors skipped for the cull
-    for _ in range(n):
-        # the axis turned by -2 pi k / N: x' = c x + s y, y' = -s x + c y
-        pax, pay = c * lax + s * lay, c * lay - s * lax
-        pbx, pby = c * lbx + s * lby, c * lby - s * lbx
-        low = segment_prism_bound(pax, pay, laz, pbx, pby, lbz, x0, w0, x1, hz, ex, ey) - radius
-        if low < best:
-            if low >= cull:
-                skipped = min(skipped, low)
-            else:
-                d = segment_prism(pax, pay, laz, pbx, pby, lbz, x0, w0, x1, w1, hz, ex, ey, length)
-                d -= radius
-                if d < best:
-                    best = d
-                    if best < cull < math.inf:
-                        return best
-        c, s = c * cs - s * ss, s * cs + c * ss
+    step = 2.0 * math.pi / n
+    k0 = int(math.floor(math.atan2(lay + lby, lax + lbx) / step + 0.5)) % n
+    c0, s0 = math.cos(k0 * step), math.sin(k0 * step)
+    best, skipped = _sector(
+        lax, lay, laz, lbx, lby, lbz, c0, s0, prm, radius, cull, math.inf, math.inf
+    )
+    if best < cull < math.inf:
+        return best
+    cf, sf = c0, s0  # sector k0 + i (forward) and k0 - i (backward)
+    cb, sb = c0, s0
+    for i in range(1, n // 2 + 1):
+        cf, sf = cf * cs - sf * ss, sf * cs + cf * ss
+        best, skipped = _sector(
+            lax, lay, laz, lbx, lby, lbz, cf, sf, prm, radius, cull, best, skipped
+        )
+        if best < cull < math.inf:
+            return best
+        if 2 * i == n:  # N even: the opposite sector is reached from both sides
+            break
+        cb, sb = cb * cs + sb * ss, sb * cs - cb * ss
+        best, skipped = _sector(
+            lax, lay, laz, lbx, lby, lbz, cb, sb, prm, radius, cull, best, skipped
+        )
+        if best < cull < math.inf:
+            return best
     return min(best, skipped)
 
 
