@@ -37,6 +37,7 @@ zone's within it), so a motion leaving the zone is held to ``margin`` once outsi
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -61,6 +62,8 @@ DEFAULT_SPACING = 0.01
 #: obstacle margin: the UR wrist passes within 1-2 cm of the forearm in ordinary poses (the
 #: paper's Table 4 starts).
 DEFAULT_SELF_MARGIN = 0.005
+#: :mod:`apf_mj.kernels.validity`, imported by the first checker (numba loads then, not here).
+_KV: Any = None
 
 
 def reach_bounds(robot: Robot) -> np.ndarray:
@@ -119,6 +122,8 @@ class ValidityChecker:
         motion_step: float = DEFAULT_MOTION_STEP,
         self_margin: float | None = DEFAULT_SELF_MARGIN,
     ):
+        global _KV
+        from ..kernels import validity as kernels
         from ..kernels.layout import (
             pack_capsules,
             pack_field,
@@ -132,6 +137,7 @@ class ValidityChecker:
                 raise ValueError(f"{name}: expected a finite number, got {v!r}")
         if margin < 0 or spacing <= 0 or motion_step <= 0:
             raise ValueError("margin must be >= 0, spacing and motion_step > 0 [m]")
+        _KV = kernels  # the hot calls below skip an import statement each
         robot = kin.robot
         self.robot = robot
         self.kin = kin
@@ -289,11 +295,9 @@ class ValidityChecker:
         """Whether q is inside the joint ranges, clear of every obstacle and the floor by its
         margin (:meth:`margin_at`: :attr:`margin`, or the goal zone's) and of itself by
         :attr:`self_margin`."""
-        from ..kernels.validity import state_valid
-
         self.states_checked += 1
         q = np.asarray(q, dtype=float)
-        return bool(state_valid(*self._args, q, self.margin))
+        return bool(_KV.state_valid(*self._args, q, self.margin))
 
     def nearest(self, q) -> tuple[float, str, str]:
         """(clearance [m], capsule, obstacle) of the closest capsule-obstacle pair at q (the exact
@@ -320,13 +324,11 @@ class ValidityChecker:
         """Whether the straight motion q0 -> q1 is valid, each checked state at its own margin
         (:meth:`margin_at`); q0 itself is checked only with ``check_start`` (a planner grows from
         valid states)."""
-        from ..kernels.validity import motion_valid
-
         q0 = np.asarray(q0, dtype=float)
         q1 = np.asarray(q1, dtype=float)
         if check_start and not self.is_valid(q0):
             return False
-        ok, n = motion_valid(*self._args, q0, q1, self.margin, self.motion_step)
+        ok, n = _KV.motion_valid(*self._args, q0, q1, self.margin, self.motion_step)
         self.states_checked += int(n)
         return bool(ok)
 
