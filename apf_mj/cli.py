@@ -293,6 +293,7 @@ def _cmd_sweep(args) -> int:
             progress=not args.quiet,
             retry_errors=args.retry_errors,
             ray_ship_package=args.ray_ship_package,
+            seed=args.seed,
         )
     except (SweepTerminated, KeyboardInterrupt) as exc:
         print(
@@ -709,6 +710,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="render the first K failed episodes to "
         "OUT/videos/episodeE_variantV_LABEL_startS.mp4 (LABEL: the variant's, e.g. "
         "algorithm-apf_escape-false)",
+    )
+    s.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        metavar="K",
+        help="draw the problems with seed K instead of the file's: a held-out set of the same "
+        "distribution (its own results folder)",
     )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_sweep)

@@ -32,9 +32,11 @@ import json
 import logging
 import math
 import os
+from collections.abc import Callable
 from functools import partial
 from itertools import combinations
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -139,7 +141,27 @@ def _feasibility(t: Table, m: np.ndarray, reached: np.ndarray) -> dict:
         "success_feasible_rate": ok / n if n else None,
         "success_feasible_ci95": [lo, hi],
         "failed_feasible_outcomes": failed,
+        "success_feasible_by_margin": _by_margin(t, m, reached),
     }
+
+
+def _by_margin(t: Table, m: np.ndarray, reached: np.ndarray) -> dict[str, dict]:
+    """Success over the rows ``m`` with a path at each clearance of the ladder (their
+    ``feasible_margin`` at least that margin), with Wilson intervals: {"0.02": {...}, ...}."""
+    from .global_planning.oracle import LADDER
+
+    have = t.columns()["feasible_margin"]
+    out = {}
+    for margin in LADDER:
+        rows = m & (np.nan_to_num(have, nan=-1.0) >= margin - 1e-12)
+        n, ok = int(rows.sum()), int((rows & reached).sum())
+        out[f"{margin:g}"] = {
+            "feasible": n,
+            "success": ok,
+            "rate": ok / n if n else None,
+            "ci95": list(wilson_interval(ok, n)),
+        }
+    return out
 
 
 def summarize(rows) -> dict:
@@ -384,6 +406,24 @@ def _labels_cell(s: dict) -> str:
     return f"{s['infeasible']} / {s['unknown']} / {s['unlabelled']}"
 
 
+def _margins(summary: dict) -> list[str]:
+    """The ladder's margins the summary has labels for (none: the rows have no
+    ``feasible_margin``)."""
+    for s in summary.values():
+        by = s.get("success_feasible_by_margin") or {}
+        if any(v["feasible"] for v in by.values()):
+            return list(by)
+    return []
+
+
+def _margin_cell(s: dict, *, key: str) -> str:
+    v = (s.get("success_feasible_by_margin") or {}).get(key)
+    if not v or not v["feasible"]:
+        return "-"
+    lo, hi = v["ci95"]
+    return f"{v['success']}/{v['feasible']} = {v['rate']:.1%} [{lo:.1%}, {hi:.1%}]"
+
+
 def _markdown(
     summary: dict,
     meta: dict,
@@ -417,6 +457,13 @@ def _markdown(
             lambda s: ci(s, "success_feasible_rate", "success_feasible_ci95"),
         ),
         ("infeasible / unknown / unlabelled", _labels_cell),
+        *(
+            (
+                f"success over feasible at {float(k) * 1000:g} mm [95 % CI]",
+                cast(Callable[[dict], str], partial(_margin_cell, key=k)),
+            )
+            for k in _margins(summary)
+        ),
         ("collision rate [95 % CI]", lambda s: ci(s, "collision_rate", "collision_ci95")),
         ("successes with a contact (bug)", lambda s: str(s["success_with_contact"])),
     ]
@@ -471,8 +518,11 @@ def _markdown(
         "",
         "Success and collision rates are over valid episodes (start free of contact, "
         "goal reachable). The success rate over feasible episodes is over the rows the "
-        "feasibility oracle labelled `feasible` (a collision-free path with the base scenario's "
-        "`ompl_margin` exists; the same label for every variant). Time to goal is the simulated "
+        "feasibility oracle labelled `feasible` (a collision-free path with at least 5 mm of "
+        "clearance in MuJoCo's geometry exists; the same label for every variant); "
+        '"at X mm" is over the rows with a path at that clearance (`feasible_margin`: the '
+        "largest rung of the ladder 20, 10, 5 mm with a path; near the goal configuration the "
+        "path may keep the goal zone's margin, `ompl_goal_margin`). Time to goal is the simulated "
         "time of reached episodes (with the settling time in physics). Intervals are 95 % "
         "Wilson score intervals.",
     ]

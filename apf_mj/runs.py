@@ -431,13 +431,15 @@ def sweep_failure_videos(
             dict(zip(header, cells)) if cells[at] not in _NOT_FAILURES else None
         )
 
-    ix, _ = read_folder(out, collector=collector)
+    ix, meta = read_folder(out, collector=collector)
+    if isinstance(meta.get("seed"), int) and meta["seed"] != sweep.seed:
+        sweep = sweep.with_seed(meta["seed"])  # the folder was run with --seed
     failed = [r for r, kept in zip(seen, ix.kept) if kept and r is not None]
     failed.sort(key=lambda r: (int(r["episode"]), int(r["variant"]), int(r["start_index"])))
     runs = []
     for r in failed[:k]:
         e, v, s = int(r["episode"]), int(r["variant"]), int(r["start_index"])
-        scene, sc, result, traj = replay(sweep.path, e, v, s)
+        scene, sc, result, traj = replay(sweep, e, v, s)
         run = EpisodeRun(sc, s, result, traj)
         name = failure_video_name(e, v, sweep.variant_label(v), s)
         run.video = Path(out) / "videos" / name

@@ -77,6 +77,8 @@ PLANNER_BOUNDS: dict[str, tuple[float, float, bool]] = {
     # the ompl baseline (apf_mj/global_planning): its search time, margin, seed and motion limits
     "ompl_budget": (0.0, 600.0, True),  # [s] of RRT-Connect search per query
     "ompl_margin": (0.0, 1.0, False),  # [m]
+    "ompl_goal_margin": (0.0, 1.0, False),  # [m] (the zone keeps min(this, ompl_margin))
+    "ompl_goal_radius": (0.0, 1.0, False),  # [m] of link motion from a goal configuration
     "ompl_seed": (1, 2**31 - 1, False),  # OMPL's RNG seed (> 0)
     # The ompl baseline's motion limits, bounded below so that one rest-to-rest motion across
     # the longest joint travel of any robot (D = 4 pi rad, a UR joint's whole range) at the
@@ -194,6 +196,13 @@ class PlannerSettings:
     # simplified and time-parameterised (ruckig) within these limits, then followed tick by tick.
     ompl_budget: float = 3.0  # [s] search time of the query; none found: the episode gives up
     ompl_margin: float = 0.02  # [m] clearance of every checked state to obstacles and the floor
+    # The goal zone (the margin's taper): a state whose links are all within ompl_goal_radius
+    # of where they are at a goal configuration (the reach bound sum_j R_j |q_j - g_j|,
+    # apf_mj/global_planning/validity.py), and the goal configurations themselves, keep
+    # min(ompl_goal_margin, ompl_margin) instead: a goal may lie closer to an obstacle than the
+    # path to it (a gantry bore's far wall).
+    ompl_goal_margin: float = 0.005  # [m]
+    ompl_goal_radius: float = 0.05  # [m]
     ompl_seed: int = 1  # OMPL's RNG seed: the same seed, the same path
     ompl_velocity_scale: float = 0.3  # joint speeds <= this fraction of robot.velocity_limits
     ompl_acceleration: float = 2.0  # [rad/s^2] per joint
@@ -202,7 +211,7 @@ class PlannerSettings:
     guided_k_att_joint: float = 10.0  # k_j of the waypoint attraction T_att = k_j (q_w - q)
     guided_waypoint_spacing: float = 0.1  # [rad] largest gap between waypoints
     guided_advance: float = 0.05  # [rad] a waypoint this near gives way to the next
-    guided_handover: float = 0.1  # [rad] this near the path's end: Cartesian attraction again
+    guided_handover: float = 0.1  # [rad] this near the path's end: the path followed directly
     guided_max_queries: int = 5  # oracle queries per episode at most
 
     def __post_init__(self):

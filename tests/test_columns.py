@@ -13,7 +13,8 @@ from apf_mj.sweep.rows import FEASIBILITY_COLUMNS, PROVENANCE_COLUMNS, column_ty
 #: ``columns(load_sweep("sweep_sphere"))``. Until the global-planning work (issue 11) this was
 #: the hand-written list from before the columns were derived from EpisodeResult. That work
 #: changed it on purpose, in two places: the problem's feasibility label (``feasible``,
-#: ``feasible_reason``, ``feasible_ms``) after the start configuration, and the new
+#: ``feasible_reason``, ``feasible_ms``, then ``feasible_margin``) after the start
+#: configuration, and the new
 #: EpisodeResult field ``global_queries`` at the end. The self-collision work (issue 12) added
 #: ``self_contacts`` after ``floor_contacts``. Issue 14 (results people analyse) added, so that
 #: a row says what produced it without parsing ``variant_label``: one column per planner setting
@@ -30,7 +31,8 @@ SWEEP_SPHERE_HEADER = (
     "goal_x goal_y goal_z goal_qw "
     "goal_qx goal_qy goal_qz obstacle0_type obstacle0_center_x obstacle0_center_y "
     "obstacle0_center_z obstacle0_radius draws problem_note start_q1 start_q2 start_q3 "
-    "start_q4 start_q5 start_q6 feasible feasible_reason feasible_ms outcome reason steps "
+    "start_q4 start_q5 start_q6 feasible feasible_reason feasible_ms feasible_margin outcome "
+    "reason steps "
     "sim_time final_position_error "
     "final_orientation_error contacts contact_steps first_contact_time floor_contacts "
     "self_contacts min_clearance min_clearance_link max_tracking_error local_minima escapes "

@@ -387,10 +387,13 @@ def test_the_ompl_baseline_on_table4(capsys):
     assert sum(ok) == 7, [(r.outcome, r.reason, r.contacts) for r in results]
 
 
-def test_an_ompl_episode_without_a_path_says_why():
+def test_an_ompl_episode_without_a_path_says_why(monkeypatch):
     _needs_plan()
+    import apf_mj.global_planning.oracle as oracle
     from apf_mj.episode import run_episode
 
+    # the 5 cm margin alone (down the ladder, 2 cm already has a path)
+    monkeypatch.setattr(oracle, "LADDER", ())
     sc = load_scenario("paper_gantry", {"planner.algorithm": "ompl", "planner.ompl_margin": 0.05})
     r, _ = run_episode(sc, mode="kinematic")
     assert r.outcome == "local_minimum"

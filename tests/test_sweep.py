@@ -15,6 +15,7 @@ from apf_mj.errors import ScenarioError
 from apf_mj.report import summarize, wilson_interval, write_report
 from apf_mj.scenario import SCENARIO_DIR
 from apf_mj.sweep import ROW_KEY, TIMING_COLUMNS, load_sweep, problem, read_rows, run_sweep
+from apf_mj.sweep.results import scan
 
 from ._folders import write_folder
 
@@ -237,7 +238,7 @@ def test_resume_after_kill_loses_and_duplicates_nothing(tmp_path):
     csv_path = out / "episodes.csv"
     deadline = time.time() + 120
     while time.time() < deadline:
-        if len(read_rows(csv_path)) >= 6:
+        if len(scan(csv_path).rows) >= 6:  # (scan: the file may not exist yet)
             break
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)

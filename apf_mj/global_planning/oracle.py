@@ -34,12 +34,15 @@ from .validity import ValidityChecker
 
 __all__ = [
     "ANSWERS",
+    "LADDER",
     "Feasibility",
+    "Ladder",
     "check_feasibility",
     "goal_configurations",
     "plan_path",
     "require_ompl",
     "solve",
+    "solve_ladder",
 ]
 
 #: The oracle's answers.
@@ -222,11 +225,18 @@ def solve(
     seed: int,
     margin: float | None = None,
     checker: ValidityChecker | None = None,
+    goal_margin: float | None = None,
+    goal_radius: float = 0.0,
 ) -> Feasibility:
     """The oracle's answer for ``robot`` (a Robot) from ``q_start`` [rad] to the flange pose
     ``goal`` (a Pose) among ``obstacles``, within ``budget`` [s] of search, OMPL seeded with
     ``seed`` (1 .. 2^31 - 1). ``checker`` (reusable, one per scene) or ``margin`` [m] sets the
-    validity checks."""
+    validity checks (the transit margin).
+
+    The goal zone (the margin's taper): with ``goal_margin`` [m] (None: none), the goal
+    configurations are checked at min(goal_margin, margin), and so is every state whose links
+    are all within ``goal_radius`` [m] of where they are at a valid goal configuration
+    (:meth:`ValidityChecker.set_goal_zone`); every other state keeps the transit margin."""
     budget = float(budget)
     if not (math.isfinite(budget) and budget > 0):
         raise ValueError(f"budget: expected a number > 0 [s], got {budget!r}")
@@ -275,26 +285,101 @@ def solve(
     n_ik = len(candidates)
     if n_ik == 0:
         return answer("infeasible", NO_IK)
-    goals = [g for g in candidates if checker.is_valid(g)]
-    n_goals = len(goals)
-    if not goals:
-        bound, capsule, what = max((checker.nearest(g) for g in candidates), key=lambda x: x[0])
-        return answer(
-            "infeasible",
-            f"{NO_FREE_GOAL}: each of the {n_ik} IK solutions has a link within the margin "
-            f"{checker.margin:g} m of an obstacle or the floor (the best: {capsule} "
-            f"{bound:.4f} m from {what})",
-        )
-    path = plan_path(checker, q_start, goals, budget=budget, seed=seed, timings=timings)
-    if path is None:
-        return answer("unknown", f"no path found within the budget of {budget:g} s")
-    if not checker.path_valid(path):  # OMPL checked it with these checks; a safety net
-        return answer("unknown", "the planner's path failed the final check")
+    zone = checker.margin if goal_margin is None else min(float(goal_margin), checker.margin)
+    try:
+        if zone < checker.margin:  # the goal configurations themselves at the zone's margin
+            checker.set_goal_zone(candidates, 0.0, zone)
+        goals = [g for g in candidates if checker.is_valid(g)]
+        n_goals = len(goals)
+        if not goals:
+            bound, capsule, what = max((checker.nearest(g) for g in candidates), key=lambda x: x[0])
+            return answer(
+                "infeasible",
+                f"{NO_FREE_GOAL}: each of the {n_ik} IK solutions has a link within the margin "
+                f"{zone:g} m of an obstacle or the floor (the best: {capsule} "
+                f"{bound:.4f} m from {what})",
+            )
+        if zone < checker.margin:
+            checker.set_goal_zone(np.array(goals), float(goal_radius), zone)
+        path = plan_path(checker, q_start, goals, budget=budget, seed=seed, timings=timings)
+        if path is None:
+            return answer("unknown", f"no path found within the budget of {budget:g} s")
+        if not checker.path_valid(path):  # OMPL checked it with these checks; a safety net
+            return answer("unknown", "the planner's path failed the final check")
+    finally:
+        if zone < checker.margin:
+            checker.set_goal_zone(None, 0.0, checker.margin)
     return answer(
         "feasible",
         f"a path of {len(path)} waypoints to one of {n_goals} goal configurations",
         path,
     )
+
+
+#: The clearance ladder of a problem's feasibility label [m]: the largest at which a path
+#: exists is its ``feasible_margin``; ``feasible`` means a path at the last rung, 5 mm.
+LADDER = (0.02, 0.01, 0.005)
+
+
+@dataclass
+class Ladder:
+    """The oracle's answers down the clearance ladder (:func:`solve_ladder`).
+
+    Attributes:
+        answer: the answer at the largest margin with a path, or else at the smallest margin
+            tried (its ``answer`` is then "infeasible" or "unknown").
+        margin: [m] the largest margin with a path (None: none).
+        answers: {margin: the answer at that margin} for every rung tried.
+    """
+
+    answer: Feasibility
+    margin: float | None
+    answers: dict[float, Feasibility]
+
+    @property
+    def time_ms(self) -> float:
+        return sum(a.time_ms for a in self.answers.values())
+
+
+def solve_ladder(
+    robot,
+    goal,
+    obstacles,
+    q_start,
+    *,
+    budget: float,
+    seed: int,
+    checkers,
+    ladder: tuple[float, ...] = LADDER,
+    goal_margin: float | None = None,
+    goal_radius: float = 0.0,
+) -> Ladder:
+    """:func:`solve` at each margin of ``ladder`` (largest first) until one has a path.
+
+    ``checkers(margin)`` returns the validity checker of that margin (one per scene and margin,
+    reused). A margin whose answer is ``infeasible`` because the *start* or every *goal
+    configuration* is within it settles nothing for the smaller ones (the next rung is tried);
+    the ladder stops at the first path. Each rung uses the same seed and budget."""
+    answers: dict[float, Feasibility] = {}
+    last: Feasibility | None = None
+    for m in sorted(ladder, reverse=True):
+        last = answers[m] = solve(
+            robot,
+            goal,
+            obstacles,
+            q_start,
+            budget=budget,
+            seed=seed,
+            checker=checkers(m),
+            goal_margin=goal_margin,
+            goal_radius=goal_radius,
+        )
+        if last.feasible:
+            return Ladder(last, m, answers)
+        if last.reason == NO_IK:
+            break  # no margin has an IK solution
+    assert last is not None, "an empty ladder"
+    return Ladder(last, None, answers)
 
 
 def check_feasibility(
@@ -310,7 +395,8 @@ def check_feasibility(
     """The oracle's answer for ``scenario``'s goal from ``q_start`` (default: its start
     ``start_index``). ``budget`` [s], ``seed`` and ``margin`` [m] default to the scenario's
     ``planner.ompl_budget``, ``ompl_seed`` and ``ompl_margin``; ``checker`` (one per scene, to
-    reuse) overrides the margin."""
+    reuse) overrides the margin. The goal zone is the scenario's ``ompl_goal_margin`` and
+    ``ompl_goal_radius`` (see :func:`solve`)."""
     ps = scenario.planner
     if q_start is None:
         q_start = scenario.start_configurations()[start_index]
@@ -323,4 +409,6 @@ def check_feasibility(
         seed=ps.ompl_seed if seed is None else seed,
         margin=ps.ompl_margin if margin is None else margin,
         checker=checker,
+        goal_margin=ps.ompl_goal_margin,
+        goal_radius=ps.ompl_goal_radius,
     )

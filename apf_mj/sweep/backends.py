@@ -100,13 +100,14 @@ def _ompl_installed() -> bool:
     return _CACHE["ompl"]
 
 
-def _validity_checker(sc: Scenario, scene):
-    """One validity checker per scene, with the base scenario's margin (the label's)."""
+def _validity_checker(sc: Scenario, scene, margin: float | None = None):
+    """One validity checker per scene and margin (default: the base scenario's)."""
     from ..global_planning.validity import ValidityChecker
     from ..kinematics import Kinematics
 
-    margin = _CACHE["sweep"].base.planner.ompl_margin
-    key = _scene_key(sc)
+    if margin is None:
+        margin = _CACHE["sweep"].base.planner.ompl_margin
+    key = (_scene_key(sc), float(margin))
     checkers = _CACHE.setdefault("checkers", {})
     if key not in checkers:
         if len(checkers) > 64:
@@ -117,9 +118,11 @@ def _validity_checker(sc: Scenario, scene):
 
 def _label(i: int, k: int, sc: Scenario, scene, q0) -> dict:
     """The feasibility cells of problem ``i``'s start ``k`` (configuration ``q0``): the oracle's
-    answer with the base scenario's ``ompl_budget``, ``ompl_seed`` and ``ompl_margin``, the same
-    for every variant (computed once per worker and kept); empty without OMPL; a label that
-    raises has an empty ``feasible`` and the error as its reason, never an error row."""
+    answers down the clearance ladder (:data:`~apf_mj.global_planning.oracle.LADDER`: 2 cm,
+    1 cm, 5 mm, with the base scenario's ``ompl_budget``, ``ompl_seed``, ``ompl_goal_margin``
+    and ``ompl_goal_radius``), the same for every variant (computed once per worker and kept);
+    empty without OMPL; a label that raises has an empty ``feasible`` and the error as its
+    reason, never an error row."""
     if not _ompl_installed():
         return {}
     if sc.moving:  # the oracle plans among standing obstacles: no label for a moving scene
@@ -127,20 +130,22 @@ def _label(i: int, k: int, sc: Scenario, scene, q0) -> dict:
     labels = _CACHE.setdefault("labels", {})
     if (i, k) in labels:
         return labels[(i, k)]
-    from ..global_planning.oracle import solve
+    from ..global_planning.oracle import solve_ladder
 
     base = _CACHE["sweep"].base.planner
     try:
-        answer = solve(
+        ladder = solve_ladder(
             sc.robot_description,
             sc.goal,
             sc.obstacles,
             q0,
             budget=base.ompl_budget,
             seed=base.ompl_seed,
-            checker=_validity_checker(sc, scene),
+            checkers=lambda m: _validity_checker(sc, scene, m),
+            goal_margin=base.ompl_goal_margin,
+            goal_radius=base.ompl_goal_radius,
         )
-        cells = feasibility_cells(answer)
+        cells = feasibility_cells(ladder)
     except Exception as exc:  # noqa: BLE001 - a label that fails is said, the row stays
         cells = feasibility_cells(error=f"{type(exc).__name__}: {exc}")
     if len(labels) > 4096:

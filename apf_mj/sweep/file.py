@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ApfMjValueError
 from ..scenario import Reader, Scenario, load_scenario, read_toml, resolve_path
 from ..settings import PlannerSettings, episode_budget_fault, motion_budget_fault
 from .results import fingerprint as _fingerprint
@@ -116,6 +117,19 @@ class Sweep:
     @property
     def fingerprint(self) -> str:
         return _fingerprint(self.definition())
+
+    def with_seed(self, seed: int) -> Sweep:
+        """The same sweep with another ``seed`` (other problems: a held-out set of the same
+        distribution; its definition, fingerprint and results folder are its own).
+
+        Raises:
+            ApfMjValueError: ``seed`` is not a whole number in [0, 2**63).
+        """
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise ApfMjValueError(f"--seed: expected a whole number >= 0, got {seed!r}")
+        if not 0 <= int(seed) < 2**63:
+            raise ApfMjValueError(f"--seed: expected a whole number in [0, 2**63), got {seed!r}")
+        return replace(self, seed=int(seed), document={**self.document, "seed": int(seed)})
 
 
 def _fmt(x) -> str:

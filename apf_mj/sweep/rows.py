@@ -57,8 +57,10 @@ __all__ = [
 ROW_KEY = ("episode", "variant", "start_index")
 # The reason of an error row whose worker died; the next resume runs such tasks again.
 WORKER_DIED = "the worker process died"
-#: The problem's feasibility label (the oracle's answer, reason and query time [ms]).
-FEASIBILITY_COLUMNS = ("feasible", "feasible_reason", "feasible_ms")
+#: The problem's feasibility label: the oracle's answer down the clearance ladder (``feasible``:
+#: a path with at least 5 mm, the ladder's last rung), its reason, the queries' time [ms] and
+#: the largest margin of the ladder at which a path exists [m] (empty: none).
+FEASIBILITY_COLUMNS = ("feasible", "feasible_reason", "feasible_ms", "feasible_margin")
 # Columns that measure the machine, not the episode: they differ between runs of the same row.
 TIMING_COLUMNS = (*(f"planner_step_us_{k}" for k in STEP_TIME_KEYS), "wall_time", "feasible_ms")
 # EpisodeResult fields that are no columns: the row's keys and start_q1..n say them.
@@ -134,6 +136,7 @@ _FIXED_TYPES = {
     "feasible": "str",
     "feasible_reason": "str",
     "feasible_ms": "float",
+    "feasible_margin": "float",
     **dict.fromkeys(PROVENANCE_COLUMNS, "str"),
 }
 # Drawn parameters: start_pose_x.., goal_x.., goal_qw.., start_q1.., obstacleJ_type, and the
@@ -206,12 +209,19 @@ def column_types(header: Iterable[str]) -> dict[str, str]:
 
 
 def feasibility_cells(answer=None, error: str | None = None) -> dict:
-    """The :data:`FEASIBILITY_COLUMNS` cells of a row: from the oracle's ``answer`` (a
-    :class:`~apf_mj.global_planning.oracle.Feasibility`), or, for a label that raised, an empty
-    ``feasible`` with ``error`` as the reason."""
+    """The :data:`FEASIBILITY_COLUMNS` cells of a row: from the oracle's answers down the
+    ladder (a :class:`~apf_mj.global_planning.oracle.Ladder`; a single
+    :class:`~apf_mj.global_planning.oracle.Feasibility` counts as a ladder of its margin), or,
+    for a label that raised, an empty ``feasible`` with ``error`` as the reason."""
     if answer is None:
-        return dict(zip(FEASIBILITY_COLUMNS, ("", error or "", "")))
-    return dict(zip(FEASIBILITY_COLUMNS, (answer.answer, answer.reason, answer.time_ms)))
+        return dict(zip(FEASIBILITY_COLUMNS, ("", error or "", "", "")))
+    if hasattr(answer, "answers"):  # a Ladder
+        a, margin, ms = answer.answer, answer.margin, answer.time_ms
+    else:
+        a, ms = answer, answer.time_ms
+        margin = answer.margin if answer.feasible else None
+    reason = a.reason if margin is None else f"{a.reason} (margin {margin:g} m)"
+    return dict(zip(FEASIBILITY_COLUMNS, (a.answer, reason, ms, margin)))
 
 
 def result_cells(result: EpisodeResult) -> dict:

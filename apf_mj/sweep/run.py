@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..errors import ApfMjError
 from .backends import Done, process_backend, ray_backend, serial_backend
-from .file import load_sweep
+from .file import Sweep, load_sweep
 from .problems import problem
 from .results import CSV_NAME, FORMAT, ResultsFolder
 from .rows import PROVENANCE_COLUMNS, WORKER_DIED, columns, sweep_cells
@@ -43,10 +43,13 @@ def run_sweep(
     progress: bool = True,
     retry_errors: bool = False,
     ray_ship_package: bool = False,
+    seed: int | None = None,
 ) -> dict:
     """Run (or resume) a sweep into the results folder ``out`` (a sweep set: each of its parts
     into ``out/<part name>``, :mod:`apf_mj.sweep.sets`).
 
+    ``seed``: draw the problems with this seed instead of the file's (a held-out set of the
+    same distribution; it is part of the definition, so it needs its own results folder).
     ``retry_errors``: run every task that ended as an ``error`` row again (tasks whose worker
     died are always run again). ``backend="ray"``: a local Ray, or the cluster at ``address``
     (``workers`` then defaults to the cluster's CPUs); ``ray_ship_package`` sends this apf_mj
@@ -70,8 +73,11 @@ def run_sweep(
             progress=progress,
             retry_errors=retry_errors,
             ray_ship_package=ray_ship_package,
+            seed=seed,
         )
     sweep = load_sweep(path)
+    if seed is not None:
+        sweep = sweep.with_seed(seed)
     assert sweep.path is not None  # load_sweep records the file's path
     spath = str(Path(sweep.path).resolve())
     n = sweep.episodes if episodes is None else episodes
@@ -199,8 +205,9 @@ def _bar(total: int, enabled: bool):
     )  # None: no bar when stderr is not a terminal (logs, CI)
 
 
-def replay(path: str | Path, episode: int, variant: int, start_index: int = 0):
-    """Run one row of a sweep again, recorded: (scene, scenario, result, trajectory).
+def replay(path, episode: int, variant: int, start_index: int = 0):
+    """Run one row of a sweep (a file, a shipped name, or a :class:`Sweep`, e.g. one with
+    another seed) again, recorded: (scene, scenario, result, trajectory).
 
     Raises:
         ApfMjIndexError: a negative ``episode``, a ``variant`` or ``start_index`` the sweep
@@ -211,7 +218,7 @@ def replay(path: str | Path, episode: int, variant: int, start_index: int = 0):
     from ..ik import ik_all
     from ..scene import build_scene
 
-    sweep = load_sweep(path)
+    sweep = path if isinstance(path, Sweep) else load_sweep(path)
     # any problem index draws a problem (a folder may hold more episodes than the file now)
     episode = check_index(episode, None, "episode", "problems")
     variant = check_index(variant, len(sweep.variants), "variant", "variants of the sweep")

@@ -36,6 +36,7 @@ METRICS = (
     "planner_step_us_p98",
     "local_minima",
     "tracking_error_p95",
+    "feasible_margin",
 )
 _KEYS = ("variant", "episode", "start_index")
 
@@ -43,7 +44,7 @@ _KEYS = ("variant", "episode", "start_index")
 #: The metrics held as float64 (their percentiles are reported to the last digit); the others
 #: are counts (float32 is exact for whole numbers below 2**24) or timings and tracking errors
 #: reported to 3-4 digits, held as float32.
-EXACT = ("min_clearance", "path_length", "sim_time")
+EXACT = ("min_clearance", "path_length", "sim_time", "feasible_margin")
 _DTYPES = {"i": np.int32, "h": np.int16, "f": np.float32, "d": np.float64}
 
 
