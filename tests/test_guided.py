@@ -61,13 +61,20 @@ def test_guided_is_the_papers_apf_where_that_is_not_trapped():
     assert np.allclose(a.final_q, b.final_q, atol=1e-12)
 
 
-def test_a_trapped_arm_inside_the_margin_backs_out_along_its_own_way():
+def test_a_trapped_arm_inside_the_margin_backs_out_along_its_own_way(monkeypatch):
     """sweep_sphere problem 80: trapped with the upper arm 1.4 cm from the sphere, inside the
-    2 cm margin, the oracle answers "start in collision" from there; apf-guided then plans from
-    the latest valid configuration of its own trajectory and goes back to it first."""
+    2 cm margin. Down the clearance ladder the oracle plans from there at the 1 cm rung (one
+    query). With the 2 cm rung alone it answers "start in collision"; apf-guided then plans
+    from the latest valid configuration of its own trajectory and goes back to it first."""
+    import apf_mj.planners.guided as guided
     from apf_mj.sweep import load_sweep, replay
 
     variants = [v.get("algorithm") for v in load_sweep("sweep_sphere").variants]
+    _, _, r, _ = replay("sweep_sphere", 80, variants.index("apf-guided"), 0)
+    assert r.outcome == "reached", r.reason
+    assert r.contacts == 0 and r.floor_contacts == 0 and r.global_queries == 1
+
+    monkeypatch.setattr(guided, "LADDER", (0.02,))  # no lower rung: the way back
     _, _, r, _ = replay("sweep_sphere", 80, variants.index("apf-guided"), 0)
     assert r.outcome == "reached", r.reason
     assert r.contacts == 0 and r.floor_contacts == 0 and r.global_queries == 2

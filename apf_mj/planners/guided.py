@@ -36,9 +36,16 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from ..global_planning.oracle import START_IN_COLLISION, Feasibility, goal_configurations, solve
+from ..global_planning.oracle import (
+    LADDER,
+    START_IN_COLLISION,
+    Feasibility,
+    goal_configurations,
+    solve_ladder,
+)
 from ..global_planning.validity import ValidityChecker
 from ..kinematics import Kinematics
+from ..rotations import quat_angle
 from ..settings import PlannerSettings
 from .apf import APFPlanner
 from .base import StepInfo
@@ -98,8 +105,11 @@ class GuidedAPFPlanner:
         self.robot = kin.robot
         self.goal = goal
         self.obstacles = tuple(obstacles)
-        self.checker = ValidityChecker(kin, self.obstacles, margin=settings.ompl_margin)
+        self._checkers: dict[float, ValidityChecker] = {}
+        self.checker = self._checker(settings.ompl_margin)
         self._n = self.robot.njoints
+        self._direct = False  # following the path directly (the last stretch, or a stall)
+        self._path_stale = False  # an obstacle moved since the path was planned
         self.reset(np.zeros(self._n))
 
     # -- the Planner interface ---------------------------------------------------------------
@@ -129,6 +139,11 @@ class GuidedAPFPlanner:
         global layer's next query plans around where it is then (a snapshot: it cannot
         foresee the obstacle's motion)."""
         self.apf.set_obstacle(index, obstacle, velocity)
+        self._path_stale = True  # the path was planned among the obstacles as they were
+        if self._direct:  # no straight following past a moving obstacle: the field again
+            self._direct = False
+            if self._path is not None:
+                self.apf.set_subgoal(self._path[self._index])
         obstacles = list(self.obstacles)
         obstacles[index] = obstacle
         self.obstacles = tuple(obstacles)
@@ -139,24 +154,105 @@ class GuidedAPFPlanner:
         self._history: deque = deque([self.apf.q.copy()], maxlen=HISTORY)
         self._path: np.ndarray | None = None
         self._index = 0
+        self._direct = False
+        self._path_stale = False
         self.apf.set_subgoal(None)
         self.global_queries = 0
         self.guided = False
         self.last_answer: Feasibility | None = None
-        self.trap_reason = None
+        self.trap_reason: str | None = None
         if self.settings.guided_max_queries > 0 and self._own_branch_blocked():
             self._plan()
 
     def step(self) -> StepInfo:
         self._advance()
-        info = self.apf.step()
+        if self._direct:
+            info = self._direct_step()
+        else:
+            info = self.apf.step()
         self._history.append(self.apf.q.copy())
-        if info.local_minimum and self.global_queries < self.settings.guided_max_queries:
+        if info.local_minimum and self._path is not None and self._go_direct():
+            # stalled on a path (the repulsion holds the arm): the rest of the path, checked
+            # by the oracle, is followed directly from here
+            self.apf.cancel_escape()
+            info.escaping = info.escape_started = info.trapped = False
+        elif info.local_minimum and self.global_queries < self.settings.guided_max_queries:
             if self._plan():  # a path: follow it instead of escaping
                 self.apf.cancel_escape()
                 info.escaping = info.escape_started = info.trapped = False
         self.guided = self._path is not None
         return info
+
+    # -- the direct final approach -------------------------------------------------------------
+    def _go_direct(self) -> bool:
+        """Follow the rest of the path directly from the arm's q, where the joint-space segment
+        from q to the current waypoint keeps the ladder's last margin (5 mm, or the zone's
+        margin if smaller): True when switched."""
+        if self._path is None or self._path_stale:
+            return False  # (an obstacle moved since the path was planned: the field follows)
+        q = self.apf.q
+        target = self._path[self._index]
+        if not self._checker(self._last_rung()).motion_valid(q, target):
+            return False
+        self._direct = True
+        self.apf.set_subgoal(None)
+        return True
+
+    def _last_rung(self) -> float:
+        """The clearance a directly followed segment keeps: the ladder's last rung (5 mm), or
+        the goal zone's or the transit margin where smaller."""
+        s = self.settings
+        return min(LADDER[-1], s.ompl_margin, s.ompl_goal_margin)
+
+    def _rungs(self) -> tuple[float, ...]:
+        """The margins a query tries: ``ompl_margin``, then the ladder's smaller ones."""
+        s = self.settings
+        return tuple(sorted({s.ompl_margin, *(m for m in LADDER if m < s.ompl_margin)}))
+
+    def _direct_step(self) -> StepInfo:
+        """One step along the path, without the field: at most ``step_size`` [rad] toward the
+        current waypoint (the paper's normalised step length), the waypoints in turn, to the
+        path's end, a goal configuration (an IK solution of the goal pose: reached there)."""
+        assert self._path is not None
+        s = self.settings
+        q = self.apf.q.copy()
+        kin = self._kin
+        kin.update(q)
+        pos_err = float(np.linalg.norm(np.asarray(self.goal.position) - kin.tcp_pos()))
+        ang_err = quat_angle(np.asarray(self.goal.quat), kin.tcp_quat())
+        last = len(self._path) - 1
+        reached = pos_err <= s.position_tolerance and ang_err <= s.orientation_tolerance
+        # at the path's end and not at the goal: cannot happen (the end is an IK solution of
+        # the goal pose), but if it did, the planner gives up rather than stand still
+        stuck = not reached and self._index == last and np.array_equal(q, self._path[last])
+        if stuck:
+            self.trap_reason = (
+                f"the global path ended {pos_err:.4f} m / {ang_err:.4f} rad from the goal"
+            )
+        if not reached and not stuck:
+            budget = s.step_size
+            while budget > 0.0:
+                d = self._path[self._index] - q
+                dist = float(np.linalg.norm(d))
+                if dist <= budget:
+                    q = self._path[self._index].copy()
+                    budget -= dist
+                    if self._index == last:
+                        break
+                    self._index += 1
+                else:
+                    q = q + d * (budget / dist)
+                    budget = 0.0
+            self.apf.q = q
+        return StepInfo(
+            q=self.apf.q.copy(),
+            position_error=pos_err,
+            orientation_error=ang_err,
+            reached=reached,
+            n_critical=0,
+            min_clearance=float("inf"),
+            trapped=stuck,
+        )
 
     # -- the global layer ----------------------------------------------------------------------
     def _own_branch_blocked(self) -> bool:
@@ -170,21 +266,36 @@ class GuidedAPFPlanner:
         nearest = goals[int(np.argmin(np.linalg.norm(goals - q, axis=1)))]
         return not self.checker.is_valid(nearest)
 
-    def _query(self, q) -> Feasibility:
-        s = self.settings
-        if self._stale:  # an obstacle moved since the checker was built
-            self.checker = ValidityChecker(self._kin, self.obstacles, margin=s.ompl_margin)
+    def _checker(self, margin: float) -> ValidityChecker:
+        """The validity checker of ``margin`` (one per margin, rebuilt after obstacles moved)."""
+        if self._stale:  # an obstacle moved since the checkers were built
+            self._checkers.clear()
             self._stale = False
+        if margin not in self._checkers:
+            self._checkers[margin] = ValidityChecker(self._kin, self.obstacles, margin=margin)
+        if margin == self.settings.ompl_margin:
+            self.checker = self._checkers[margin]
+        return self._checkers[margin]
+
+    def _query(self, q) -> Feasibility:
+        """One global query (it counts once): the oracle down the clearance ladder from
+        ``ompl_margin`` (2 cm) to 5 mm, with the goal zone of ``ompl_goal_margin`` and
+        ``ompl_goal_radius``; the first path found is the answer."""
+        s = self.settings
         self.global_queries += 1
-        self.last_answer = answer = solve(
+        ladder = solve_ladder(
             self.robot,
             self.goal,
             self.obstacles,
             q,
             budget=s.ompl_budget,
             seed=s.ompl_seed + self.global_queries - 1,
-            checker=self.checker,
+            checkers=self._checker,
+            ladder=self._rungs(),
+            goal_margin=s.ompl_goal_margin,
+            goal_radius=s.ompl_goal_radius,
         )
+        self.last_answer = answer = ladder.answer
         return answer
 
     def _plan(self) -> bool:
@@ -203,8 +314,9 @@ class GuidedAPFPlanner:
             and self.global_queries < s.guided_max_queries
         ):
             history = list(self._history)
+            lowest = self._checker(min(self._rungs()))  # a start the query accepts
             for k in range(len(history) - 1, -1, -1):
-                if self.checker.is_valid(history[k]):
+                if lowest.is_valid(history[k]):
                     back = np.array(history[k:][::-1])  # from the arm back to the valid one
                     answer = self._query(history[k])
                     break
@@ -214,22 +326,25 @@ class GuidedAPFPlanner:
         path = answer.path if len(back) == 0 else np.vstack([back, answer.path[1:]])
         self._path = waypoints(path, s.guided_waypoint_spacing)
         self._index = 1
+        self._direct = False
+        self._path_stale = False
         self.apf.detector.clear()  # a new motion: the local-minimum window starts again
         self.apf.set_subgoal(self._path[self._index])
         return True
 
     def _advance(self) -> None:
-        """Move the waypoint along the path; hand over to the Cartesian goal at its end."""
-        if self._path is None:
+        """Move the waypoint along the path; follow its last stretch directly."""
+        if self._path is None or self._direct:
             return
         s = self.settings
         q = self.apf.q
         last = len(self._path) - 1
         while self._index < last and np.linalg.norm(self._path[self._index] - q) < s.guided_advance:
             self._index += 1
-        if self._index == last and np.linalg.norm(self._path[last] - q) < s.guided_handover:
-            self._path = None  # the last stretch: the paper's Cartesian attraction again
-            self.apf.detector.clear()
-            self.apf.set_subgoal(None)
-            return
+        if (
+            self._index == last
+            and np.linalg.norm(self._path[last] - q) < s.guided_handover
+            and self._go_direct()
+        ):
+            return  # the last stretch: straight to the goal configuration, the path's end
         self.apf.set_subgoal(self._path[self._index])

@@ -47,7 +47,8 @@ class OmplPlanner:
         self.obstacles = tuple(obstacles)
         self.control_period = float(control_period)
         self.kin = Kinematics(model)
-        self.checker = ValidityChecker(self.kin, self.obstacles, margin=settings.ompl_margin)
+        self._checkers: dict[float, ValidityChecker] = {}
+        self.checker = self._checker(settings.ompl_margin)
         self.goal_pos = np.asarray(goal.position, dtype=float)
         self.goal_quat = np.asarray(goal.quat, dtype=float)
         self.plan: Feasibility | None = None
@@ -56,6 +57,14 @@ class OmplPlanner:
         self.plan_time_ms = 0.0
         self.q = np.zeros(self.kin.njoints)
         self._k = 0
+
+    def _checker(self, margin: float):
+        """The validity checker of ``margin`` (one per margin of the ladder)."""
+        from ..global_planning.validity import ValidityChecker
+
+        if margin not in self._checkers:
+            self._checkers[margin] = ValidityChecker(self.kin, self.obstacles, margin=margin)
+        return self._checkers[margin]
 
     @property
     def local_minima(self) -> int:
@@ -73,23 +82,30 @@ class OmplPlanner:
         where they were then (a global planner offline; apf-guided replans)."""
 
     def reset(self, q0) -> None:
-        from ..global_planning.oracle import solve
+        from ..global_planning.oracle import LADDER, solve_ladder
         from ..global_planning.trajectory import time_parameterise
 
         s = self.settings
         self.q = np.clip(np.asarray(q0, dtype=float), self.checker.q_min, self.checker.q_max)
         self._k = 0
         self.timed = None
-        self.plan = plan = solve(
+        # down the clearance ladder from ompl_margin to 5 mm, with the goal zone (as the
+        # feasibility labels and apf-guided): the path with the largest clearance found
+        rungs = tuple(sorted({s.ompl_margin, *(m for m in LADDER if m < s.ompl_margin)}))
+        ladder = solve_ladder(
             self.kin.robot,
             self.goal,
             self.obstacles,
             self.q,
-            checker=self.checker,
+            checkers=self._checker,
+            ladder=rungs,
             budget=s.ompl_budget,
             seed=s.ompl_seed,
+            goal_margin=s.ompl_goal_margin,
+            goal_radius=s.ompl_goal_radius,
         )
-        self.plan_time_ms = plan.time_ms
+        self.plan = plan = ladder.answer
+        self.plan_time_ms = ladder.time_ms
         if not plan.feasible:
             self.trap_reason = f"no path: {plan.answer}, {plan.reason}"
             return
