@@ -761,8 +761,7 @@ def nesting_depth(value: Any, limit: int = MAX_NESTING) -> int:
 #: TOML parser runs, since tomllib builds every level of such a key (one 20,000 levels deep, a
 #: 40 kB file, took 1.7 GB and 7 s before the nesting check could refuse it).
 _DEEP_KEY = re.compile(
-    r"""(?:(?:[A-Za-z0-9_-]+|"[^"\n]*"|'[^'\n]*')[ \t]*\.[ \t]*)"""
-    + f"{{{MAX_NESTING + 1}}}"
+    r"""(?:(?:[A-Za-z0-9_-]+|"[^"\n]*"|'[^'\n]*')[ \t]*\.[ \t]*)""" + f"{{{MAX_NESTING + 1}}}"
 )
 
 
