@@ -216,3 +216,23 @@ def test_seed_draws_a_held_out_set(tmp_path, capsys):
     assert (
         main(["sweep", str(tmp_path / "t.toml"), "--seed", "-1", "--out", str(tmp_path / "c")]) == 2
     )
+
+
+def test_a_resume_across_the_new_column_is_refused(tmp_path, capsys):
+    """A folder written before ``feasible_margin`` existed: its definition's columns differ, so
+    a resume is refused with one line naming them, and nothing is touched."""
+    import json
+
+    (tmp_path / "t.toml").write_text(SWEEP.replace("episodes = 6", "episodes = 1"))
+    run_sweep(tmp_path / "t.toml", tmp_path / "o", workers=1, progress=False)
+    meta_path = tmp_path / "o" / "sweep.json"
+    meta = json.loads(meta_path.read_text())
+    meta["definition"]["columns"].remove("feasible_margin")
+    meta["fingerprint"] = "an older definition"
+    meta_path.write_text(json.dumps(meta))
+    before = (tmp_path / "o" / "episodes.csv").read_bytes()
+    argv = ["sweep", str(tmp_path / "t.toml"), "--out", str(tmp_path / "o"), "--quiet"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "What differs: columns" in err[0]
+    assert (tmp_path / "o" / "episodes.csv").read_bytes() == before
