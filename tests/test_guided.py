@@ -78,3 +78,34 @@ def test_a_trapped_arm_inside_the_margin_backs_out_along_its_own_way(monkeypatch
     _, _, r, _ = replay("sweep_sphere", 80, variants.index("apf-guided"), 0)
     assert r.outcome == "reached", r.reason
     assert r.contacts == 0 and r.floor_contacts == 0 and r.global_queries == 2
+
+
+def test_the_last_stretch_is_followed_directly_to_the_goal_configuration():
+    """Table 4's test 7: apf-guided follows its path's last stretch without the field, at most
+    step_size per step, toward the path's last configuration (an IK solution of the goal pose),
+    and is reached on the way. A moved obstacle or goal hands the stretch back to the field."""
+    sc = load_scenario("paper_table4", {"planner.algorithm": "apf-guided"})
+    scene = build_scene(sc)
+    p = make_planner(scene.model, sc.obstacles, sc.goal, sc.planner)
+    assert isinstance(p, GuidedAPFPlanner)
+    p.reset(sc.start_configurations()[6])
+    direct_steps, info = 0, None
+    for _ in range(sc.planner.max_steps):
+        q0 = p.q.copy()
+        info = p.step()
+        if p._direct:
+            direct_steps += 1
+            assert np.linalg.norm(info.q - q0) <= sc.planner.step_size + 1e-12
+        if info.reached:
+            break
+    assert info is not None and info.reached and direct_steps > 0
+    # reached within the tolerances on the way to the path's end (a few mrad before it)
+    assert p._path is not None and np.linalg.norm(p.q - p._path[-1]) < 0.02
+    assert p.checker.path_valid(p._path) or p._checker(0.005).path_valid(p._path)
+
+    p.reset(sc.start_configurations()[6])
+    while not p._direct:
+        p.step()
+    p.set_obstacle(0, sc.obstacles[0])  # it "moved" (to where it is): the path is stale
+    assert not p._direct and p._path_stale
+    assert not p._go_direct()

@@ -130,20 +130,28 @@ class GuidedAPFPlanner:
         return self.apf.escapes
 
     def set_goal(self, goal) -> None:
-        """Plan toward ``goal`` from the next step on; the next global query plans to it."""
+        """Plan toward ``goal`` from the next step on; the next global query plans to it. A
+        goal that moved leaves the path's direct following (its end is the old goal's)."""
+        if goal != self.goal:
+            self._leave_direct()
         self.goal = goal
         self.apf.set_goal(goal)
+
+    def _leave_direct(self) -> None:
+        """The path no longer fits the scene (an obstacle or the goal moved): no direct
+        following of it from now on; the field follows its waypoints as before."""
+        self._path_stale = True
+        if self._direct:
+            self._direct = False
+            if self._path is not None:
+                self.apf.set_subgoal(self._path[self._index])
 
     def set_obstacle(self, index: int, obstacle, velocity=None) -> None:
         """Obstacle ``index`` moved: the APF layer sees it at once (with its velocity); the
         global layer's next query plans around where it is then (a snapshot: it cannot
         foresee the obstacle's motion)."""
         self.apf.set_obstacle(index, obstacle, velocity)
-        self._path_stale = True  # the path was planned among the obstacles as they were
-        if self._direct:  # no straight following past a moving obstacle: the field again
-            self._direct = False
-            if self._path is not None:
-                self.apf.set_subgoal(self._path[self._index])
+        self._leave_direct()  # the path was planned among the obstacles as they were
         obstacles = list(self.obstacles)
         obstacles[index] = obstacle
         self.obstacles = tuple(obstacles)
