@@ -124,7 +124,7 @@ def format_result(r) -> str:
         f"{r.scenario} [start {r.start_index}] {r.mode}: {r.outcome} ({r.reason})",
         f"  steps {r.steps}, simulated {r.sim_time:.2f} s, final error "
         f"{1000 * r.final_position_error:.1f} mm / {r.final_orientation_error:.4f} rad, "
-        f"flange path {r.path_length:.3f} m",
+        f"TCP path {r.path_length:.3f} m",
         f"  robot-obstacle contacts {r.contacts} (floor {r.floor_contacts}, self "
         f"{r.self_contacts}), min clearance "
         f"{r.min_clearance:.4f} m ({r.min_clearance_link or '-'}), max tracking error "
@@ -297,8 +297,8 @@ def _cmd_sweep(args) -> int:
         )
     except (SweepTerminated, KeyboardInterrupt) as exc:
         print(
-            f"apf-mj: sweep stopped ({exc or 'interrupted'}); the finished episodes are kept in "
-            f"{Path(args.out) / 'episodes.csv'}: run the same command to resume",
+            f"apf-mj: sweep stopped ({str(exc) or 'interrupted'}); the finished episodes are "
+            f"kept in {Path(args.out) / 'episodes.csv'}: run the same command to resume",
             file=sys.stderr,
         )
         return 143 if isinstance(exc, SweepTerminated) else 130

@@ -68,7 +68,14 @@ def plot_episode(traj, result, scenario, out_dir, stem: str) -> list[Path]:
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
-    ax.plot(t, np.linalg.norm(a["flange"] - goal, axis=1), label="flange distance to goal")
+    # the goal is the TCP's (the tool's tip, the flange without a tool): its distance is the
+    # TCP's, the flange's beside it where a tool makes them differ
+    point = "TCP" if scenario.tool is not None else "flange (TCP)"
+    ax.plot(t, np.linalg.norm(a["tcp"] - goal, axis=1), label=f"{point} distance to goal")
+    if scenario.tool is not None:
+        ax.plot(
+            t, np.linalg.norm(a["flange"] - goal, axis=1), ls="--", label="flange distance to goal"
+        )
     ax.plot(t, a["clearance"], label="min link-obstacle clearance (sampled)")
     ax.axhline(
         scenario.planner.influence_distance,

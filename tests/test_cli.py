@@ -291,3 +291,35 @@ def test_mujoco_gl_is_egl_only_without_a_display():
     assert _gl_after_import(WAYLAND_DISPLAY="wayland-0") == "<unset>"
     assert _gl_after_import(MUJOCO_GL="osmesa") == "osmesa"  # the user's choice stays
     assert _gl_after_import(MUJOCO_GL="glfw", DISPLAY=":0") == "glfw"
+
+
+def test_ctrl_c_in_a_sweep_says_interrupted(monkeypatch, capsys):
+    import apf_mj.sweep as sweep_mod
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_mod, "run_sweep", interrupted)
+    assert main(["sweep", "sweep_gantry", "--out", "/tmp/apf_mj_never_written", "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert "sweep stopped (interrupted)" in err and "()" not in err
+
+
+def test_the_distance_plot_names_the_tcp_with_a_tool(tmp_path, monkeypatch):
+    """With a tool the goal is the tool tip's: the plot shows the TCP's distance (which levels
+    off at the goal) and the flange's beside it."""
+    pytest.importorskip("matplotlib")
+    import apf_mj.plots as plots
+    from apf_mj.episode import run_episode
+
+    sc = load_scenario("paper_gantry_tool", {"planner.max_steps": 40})
+    result, traj = run_episode(sc, mode="kinematic", record=True)
+    legends: list[list[str]] = []
+
+    def keep(fig, path):
+        legends.append([t.get_text() for ax in fig.axes for t in ax.get_legend().get_texts()])
+        return path
+
+    monkeypatch.setattr(plots, "save_figure", keep)
+    plots.plot_episode(traj, result, sc, tmp_path, "x")
+    assert "TCP distance to goal" in legends[1] and "flange distance to goal" in legends[1]
