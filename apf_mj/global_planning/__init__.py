@@ -2,11 +2,13 @@
 
 One concept per module:
 
-* :mod:`.validity`: the validity checker (clearance margin to the obstacles and the floor, joint
-  ranges; straight motions at a resolution that bounds every link point's displacement), on the
-  compiled kernels of :mod:`apf_mj.kernels.validity`;
+* :mod:`.validity`: the validity checker (clearance margin to the obstacles and the floor, exact
+  in MuJoCo's own geometry, with a goal zone of smaller margin near the goal configurations;
+  joint ranges; straight motions at a resolution that bounds every link point's displacement),
+  on the compiled kernels of :mod:`apf_mj.kernels.validity`;
 * :mod:`.oracle`: the feasibility oracle (``feasible`` with a path, ``infeasible`` with a reason,
-  or ``unknown``), one RRT-Connect query of OMPL to every collision-free IK solution;
+  or ``unknown``), one RRT-Connect query of OMPL to every collision-free IK solution, and down
+  the clearance ladder (:data:`~.oracle.LADDER`: 2 cm, 1 cm, 5 mm) for the sweeps' labels;
 * :mod:`.trajectory`: following a path in time within joint speed, acceleration and jerk limits
   (ruckig).
 

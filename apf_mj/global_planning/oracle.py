@@ -7,11 +7,17 @@ to *any* arm configuration at the goal pose?
    solution"), each joint shifted by the multiple of 2 pi nearest the start's angle that keeps it
    within its range; the valid ones are the goal configurations (none: ``infeasible``, "no
    collision-free goal configuration").
+   With a goal zone (``goal_margin``, ``goal_radius``: :func:`solve`) the goal configurations,
+   and the states near them, keep the zone's smaller margin.
 3. One RRT-Connect query (OMPL) in joint space from the start to any of them (``ob.GoalStates``),
    with the checker's states and motions, for at most ``budget`` seconds: a path is simplified
    (OMPL's vertex reduction and rope shortcutting, with the same checks), verified again edge
    by edge, and the answer is
    ``feasible``; no path within the budget is ``unknown`` (not a proof of infeasibility).
+
+:func:`solve_ladder` asks down the clearance ladder (:data:`LADDER`: 2 cm, 1 cm, 5 mm) until a
+rung has a path: a problem's label is ``feasible`` when there is a path keeping 5 mm, and its
+``feasible_margin`` the largest rung with one.
 
 OMPL's random numbers are seeded from ``seed`` before any of its objects exists, so the same
 problem and seed give the same answer and path in every run and process (as long as the query

@@ -11,15 +11,23 @@ and timing: :mod:`apf_mj.kernels.step`) and adds a global view:
    converges to it and cannot occupy it), and whenever the local-minimum test of Section 3 fires
    (while approaching the goal or while following a path), it asks the feasibility oracle
    (:mod:`apf_mj.global_planning.oracle`: RRT-Connect to any collision-free goal configuration,
-   with the margin) for a path from where the arm is. At most ``guided_max_queries`` per episode.
+   down the clearance ladder: ``ompl_margin``, 1 cm, 5 mm, with the goal zone) for a path from
+   where the arm is. At most ``guided_max_queries`` per episode.
 2. **Following.** The path is cut into waypoints at most ``guided_waypoint_spacing`` [rad] apart.
    The APF step then attracts the joints toward the current waypoint, T_att = k_j (q_w - q)
    (``guided_k_att_joint``), in place of the Cartesian attraction of Eqs. (8)-(11), with the
    paper's repulsion unchanged (no goal fade, full steps); a waypoint within
    ``guided_advance`` [rad] gives way to the next.
 3. **The last stretch.** Within ``guided_handover`` [rad] of the path's last configuration (a
-   valid goal configuration) the paper's Cartesian goal attraction takes over again and brings
-   the flange to the goal pose on that branch.
+   valid goal configuration, an IK solution of the goal pose) the arm follows the path directly,
+   without the field: at most ``step_size`` [rad] a step (the paper's normalised step length),
+   waypoint to waypoint, to the goal configuration. The repulsion would hold a goal that lies
+   inside the transit margin out of reach (the joint-space equilibrium k_j |q_w - q| =
+   |T_rep|); that stretch was checked by the oracle at the goal zone's margin
+   (``ompl_goal_margin`` within ``ompl_goal_radius`` of the goal configuration). A stall while
+   following a path (the Section 3 test) is met the same way, from where the arm is, when the
+   straight segment to the current waypoint keeps 5 mm; else the oracle is asked again. Once an
+   obstacle or the goal moves the path is stale: the field follows its waypoints instead.
 4. **The escape force** (Section 3) stays: a local minimum for which the oracle finds no path
    (``infeasible`` or ``unknown`` within ``ompl_budget``), or one past the query limit, gets the
    paper's perpendicular escape as before.
