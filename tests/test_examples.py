@@ -12,6 +12,8 @@ import pytest
 
 from ._gl import gl_or_skip
 
+pytestmark = pytest.mark.slow  # system tests: the example scripts and the notebook
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 SCRIPTS = sorted(EXAMPLES.glob("*.py"))

@@ -19,6 +19,8 @@ import pytest
 
 from apf_mj.scenario import tomllib
 
+pytestmark = pytest.mark.slow  # system tests: a non-editable install run from another folder
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA_PACKAGES = {"apf_mj._data.scenarios": "scenarios", "apf_mj._data.models": "models"}
 

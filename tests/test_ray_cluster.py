@@ -25,6 +25,8 @@ from apf_mj.sweep import TIMING_COLUMNS, backends, read_rows, run_sweep
 from apf_mj.sweep import run as sweep_run
 from apf_mj.sweep.results import CSV_NAME, scan
 
+pytestmark = pytest.mark.slow  # system tests: a local Ray cluster
+
 ray = pytest.importorskip("ray")
 
 #: The folder that holds this apf_mj: the nodes and the drivers import it from there.

@@ -255,6 +255,7 @@ def test_an_old_file_with_a_multiline_cell_is_read_without_a_crash(tmp_path):
     assert [n for n, *_ in s.bad] == [2, 3, 5] and s.torn == b"2,0,0,rea"
 
 
+@pytest.mark.slow  # a system test: a subprocess under a file-size limit
 def test_disk_full_mid_write_keeps_every_whole_row(tmp_path):
     """RLIMIT_FSIZE makes the append fail part-way (EFBIG, as ENOSPC would): the command exits
     2 with one line, the file ends on a whole task, and the same command finishes the sweep."""
@@ -313,6 +314,7 @@ def _wait_rows(csv_path: Path, n: int, proc, timeout: float = 120) -> None:
         time.sleep(0.02)
 
 
+@pytest.mark.slow  # a system test: processes killed and resumed
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_sigterm_ends_the_workers_with_the_sweep(tmp_path):
     sweep = tmp_path / "t.toml"
@@ -338,6 +340,7 @@ def test_sigterm_ends_the_workers_with_the_sweep(tmp_path):
     _lines_ok(out / CSV_NAME)
 
 
+@pytest.mark.slow  # a system test: processes killed and resumed
 def test_kills_at_random_moments_then_resume(tmp_path):
     """SIGKILL of the whole sweep (its process group) at seeded random moments, three times,
     then a final resume: the rows equal an uninterrupted run's."""

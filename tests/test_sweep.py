@@ -206,6 +206,7 @@ def test_feasibility_labels_and_guided_rows_identical_across_worker_counts(tmp_p
     assert all(float(r["feasible_ms"]) > 0 for r in r1)
 
 
+@pytest.mark.slow  # a system test: a local Ray
 def test_ray_rows_equal_the_process_pool(tmp_path, sweep_file):
     pytest.importorskip("ray")
     run_sweep(sweep_file, tmp_path / "p", workers=2, episodes=3, progress=False)
@@ -215,6 +216,7 @@ def test_ray_rows_equal_the_process_pool(tmp_path, sweep_file):
     assert rp == rr and len(rp) == 6
 
 
+@pytest.mark.slow  # a system test: processes killed and resumed
 def test_resume_after_kill_loses_and_duplicates_nothing(tmp_path):
     """A real SIGKILL to the sweep's process group mid-run, then the same command again."""
     p = tmp_path / "k.toml"
@@ -342,6 +344,7 @@ def test_report_files(tmp_path, sweep_file):
     assert np.isfinite(summary["escape=true,max_steps=250"]["success_rate"])
 
 
+@pytest.mark.slow  # a system test: a worker process dies
 def test_a_dying_worker_loses_only_its_own_task(tmp_path, sweep_file, monkeypatch):
     """A worker process that dies (os._exit) on problem 2: the pool is rebuilt, the other tasks
     finish, and only problem 2's tasks end as error rows."""
