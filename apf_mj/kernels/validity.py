@@ -186,6 +186,14 @@ def state_margin(reach, goals, zone_radius, zone_margin, margin, q):
 
 
 @njit
+def _buffers(joints, capsules):
+    """The work arrays of one configuration's kinematics: joint rotations (n, 3, 3), origins
+    (n, 3) and the capsules' end points (ncap, 2, 3)."""
+    n = joints.shape[0]
+    return np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((capsules.shape[0], 2, 3))
+
+
+@njit
 def pair_bounds(
     joints,
     capsules,
@@ -205,10 +213,7 @@ def pair_bounds(
 ):
     """The exact clearance [m] of every capsule and field at q into out (ncap, nf); inf where
     the field does not act on the capsule's link (the self-collision ``pairs`` are not in it)."""
-    n = joints.shape[0]
-    rot = np.empty((n, 3, 3))
-    org = np.empty((n, 3))
-    ends = np.empty((capsules.shape[0], 2, 3))
+    rot, org, ends = _buffers(joints, capsules)
     _ends(joints, capsules, q, rot, org, ends)
     for c in range(capsules.shape[0]):
         bit = 1 << capsules[c].frame
@@ -243,10 +248,7 @@ def clearance_bound(
     ``margin`` exactly when the configuration keeps it (then a lower bound of the clearance),
     some value below ``margin`` otherwise (the first found). -inf outside the joint ranges.
     ``margin = -inf`` gives the exact clearance itself."""
-    n = joints.shape[0]
-    rot = np.empty((n, 3, 3))
-    org = np.empty((n, 3))
-    ends = np.empty((capsules.shape[0], 2, 3))
+    rot, org, ends = _buffers(joints, capsules)
     args = (joints, capsules, samples, first, fields, allowance, half_spacing, pairs, self_margin)
     return _bound(*args, q, margin, rot, org, ends)
 
@@ -270,10 +272,7 @@ def state_valid(
     margin,
 ):
     """Whether q is valid at its own margin (:func:`state_margin` of ``margin``)."""
-    n = joints.shape[0]
-    rot = np.empty((n, 3, 3))
-    org = np.empty((n, 3))
-    ends = np.empty((capsules.shape[0], 2, 3))
+    rot, org, ends = _buffers(joints, capsules)
     args = (joints, capsules, samples, first, fields, allowance, half_spacing, pairs, self_margin)
     m = state_margin(reach, goals, zone_radius, zone_margin, margin, q)
     return _bound(*args, q, m, rot, org, ends) >= m
@@ -315,9 +314,7 @@ def motion_valid(
     blocked segment is usually rejected after a few states. q0 is taken as valid (the planner
     only grows from valid states). Returns (valid, states checked)."""
     n = joints.shape[0]
-    rot = np.empty((n, 3, 3))
-    org = np.empty((n, 3))
-    ends = np.empty((capsules.shape[0], 2, 3))
+    rot, org, ends = _buffers(joints, capsules)
     q = np.empty(n)
     args = (joints, capsules, samples, first, fields, allowance, half_spacing, pairs, self_margin)
     m = state_margin(reach, goals, zone_radius, zone_margin, margin, q1)
