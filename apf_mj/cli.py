@@ -531,8 +531,8 @@ def _add_video_options(s) -> None:
 def _cmd_model(args) -> int:
     from .errors import writing
     from .resources import model_output_dir
-    from .robot import write_model
     from .robots import ROBOTS, UR5
+    from .robots.mjcf import write_model
 
     if args.out:  # one file: --robot's model (the UR5's by default)
         targets = [(ROBOTS[args.robot] if args.robot else UR5, Path(args.out))]

@@ -714,7 +714,7 @@ def _goal_fault(scenario: Scenario, kin: Kinematics, obstacles=None) -> tuple[st
     if scenario.goal_q is not None:
         candidates = np.array([scenario.goal_q])
     else:
-        from .ik import ik_all
+        from .robots.ik import ik_all
 
         candidates = ik_all(scenario.goal.matrix(), kin.robot)
         if len(candidates) == 0:

@@ -15,8 +15,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from .robot import robot_of_model
 from .robots import Robot, get_robot
+from .robots.mjcf import robot_of_model
 from .rotations import matrix_to_quat
 
 __all__ = ["Kinematics"]
@@ -26,9 +26,9 @@ class Kinematics:
     """Kinematics of the robot in ``model`` (which may also hold obstacles, floor, cameras).
 
     Args:
-        model: a compiled model containing a robot built by :func:`apf_mj.robot.robot_spec`.
+        model: a compiled model containing a robot built by :func:`apf_mj.robots.mjcf.robot_spec`.
         robot: its :class:`~apf_mj.robots.Robot` (or registry name); by default the one the
-            model names (:func:`apf_mj.robot.robot_of_model`), so every scene's kinematics
+            model names (:func:`apf_mj.robots.mjcf.robot_of_model`), so every scene's kinematics
             finds its robot by itself.
 
     Attributes:
@@ -51,7 +51,7 @@ class Kinematics:
             cap_geoms = [model.geom(c.name).id for c in robot.capsules]
         except KeyError as exc:
             raise ValueError(
-                f"model has no {robot.name} element {exc}; build it with apf_mj.robot"
+                f"model has no {robot.name} element {exc}; build it with apf_mj.robots.mjcf"
             ) from None
         self._qadr = model.jnt_qposadr[self._jnt]
         self._dofadr = model.jnt_dofadr[self._jnt]

@@ -246,7 +246,7 @@ def _run(
             if on_output is not None:
                 on_output(run, "video")
         if plots or video:
-            from .plots import plot_episode
+            from .report.plots import plot_episode
 
             out_dir = Path(plots) if plots else Path(video).parent
             stem = _numbered(

@@ -159,7 +159,7 @@ class Scenario:
             return np.array([self.start.q])
         if self.start.q_list is not None:
             return np.array(self.start.q_list)
-        from .ik import ik_solutions
+        from .robots.ik import ik_solutions
 
         assert self.start.pose is not None  # a Start has q, q_list or a pose
         sols = ik_solutions(self.start.pose.matrix(), self.robot_description)
@@ -562,7 +562,7 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
             )
         if isinstance(ik, bool) or not (ik in IK_CHOICES or (isinstance(ik, int) and ik >= 0)):
             r.fail("start.ik", '"all" or a solution index >= 0', ik)
-        from .ik import ik_all
+        from .robots.ik import ik_all
 
         n_sols = len(ik_all(start_pose.matrix(), arm))
         if n_sols == 0:

@@ -4,8 +4,8 @@ Composed with ``mujoco.MjSpec`` in about 8 ms (measured on a 2-core machine; dm_
 took about 100 ms for the same scene). Collision filtering: the robot's capsules have contype 1
 / conaffinity 2 and every obstacle and the floor contype 2 / conaffinity 1, so MuJoCo checks
 robot-vs-obstacle and robot-vs-floor pairs only (the base has no collision geometry), plus the
-robot's explicit self-collision ``<pair>`` elements (:mod:`apf_mj.robot`). One contact sensor per
-obstacle (and one for the floor) counts the contacts between the robot's subtree and that
+robot's explicit self-collision ``<pair>`` elements (:mod:`apf_mj.robots.mjcf`). One contact sensor
+per obstacle (and one for the floor) counts the contacts between the robot's subtree and that
 obstacle, and reports the smallest contact distance; ``contact_self`` counts the contacts
 between two of the robot's own geoms (both sides in the robot's subtree).
 
@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from .obstacles import Gantry, Obstacle
-from .robot import robot_spec
+from .robots.mjcf import robot_spec
 from .scenario import Scenario
 
 __all__ = ["Scene", "build_scene", "CAMERAS", "OFFSCREEN_SIZE", "look_at_xyaxes"]

@@ -5,7 +5,7 @@ DH frames apart, less the neighbours a robot excludes). For each pair the closes
 two capsule axes, p_a and p_b, give the clearance d = |p_a - p_b| - r_a - r_b; within
 ``self_influence_distance`` rho_s, Eq. (12)'s force F (the planner's repulsion profile) pushes p_a
 along u = (p_a - p_b) / |p_a - p_b| and p_b along -u, and Eq. (13) maps both through their point
-Jacobians. MuJoCo checks the same pairs (explicit ``<pair>`` elements, :mod:`apf_mj.robot`) in
+Jacobians. MuJoCo checks the same pairs (explicit ``<pair>`` elements, :mod:`apf_mj.robots.mjcf`) in
 the episode's contact verdict. The compiled twin is :mod:`apf_mj.kernels.self_collision`.
 """
 

@@ -72,7 +72,7 @@ class Servo:
         tool: Tool | None = None,
         period: float = 0.008,
     ):
-        from .robot import robot_spec
+        from .robots.mjcf import robot_spec
 
         if not isinstance(robot, (str, Robot)):
             fail("robot", 'a Robot or a robot name ("ur5", ...)', robot, ApfMjTypeError)

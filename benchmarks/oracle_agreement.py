@@ -6,7 +6,7 @@ Reads a sweep's results folder (``apf-mj sweep ... --out DIR``), rebuilds every 
 from the sweep file and seed recorded in ``DIR/sweep.json`` (checking that the rebuilt start and
 goal equal the row's cells) and answers each problem again, written from scratch here: no part of
 ``apf_mj.global_planning`` (its checker, kernels or oracle) is used; only the scene
-(:func:`apf_mj.scene.build_scene`), the closed-form IK (:func:`apf_mj.ik.ik_all`), MuJoCo and
+(:func:`apf_mj.scene.build_scene`), the closed-form IK (:func:`apf_mj.robots.ik.ik_all`), MuJoCo and
 OMPL.
 
 **Validity of a configuration q** (``qpos = q``, ``mj_kinematics``): q is inside the model's
@@ -291,7 +291,7 @@ class MjChecker:
 # ---- one problem -------------------------------------------------------------------------------
 def _goal_candidates(chk: MjChecker, goal, robot) -> tuple[np.ndarray, int]:
     """The goal pose's IK solutions that MuJoCo's tcp site reproduces, and how many it did not."""
-    from apf_mj.ik import ik_all
+    from apf_mj.robots.ik import ik_all
 
     pose = goal.matrix()
     sols = np.asarray(ik_all(pose, robot), dtype=float).reshape(-1, robot.njoints)
@@ -480,7 +480,7 @@ def _cells_match(row: dict, sc, q0) -> str:
 
 
 def _run_one(task: tuple) -> dict:
-    from apf_mj.ik import ik_all
+    from apf_mj.robots.ik import ik_all
     from apf_mj.sweep import problem
 
     row, opts = task

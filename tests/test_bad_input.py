@@ -21,7 +21,7 @@ from apf_mj.errors import ApfMjError, ScenarioError
 from apf_mj.kinematics import Kinematics
 from apf_mj.obstacles import Gantry, Sphere
 from apf_mj.render import MAX_FRAMES, RenderError, VideoSettings, frame_ticks
-from apf_mj.robot import JOINT_NAMES, JOINT_RANGES
+from apf_mj.robots.mjcf import JOINT_NAMES, JOINT_RANGES
 from apf_mj.runs import _child
 from apf_mj.scenario import (
     MAX_EXPRESSION_DEPTH,

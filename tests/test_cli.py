@@ -309,7 +309,7 @@ def test_the_distance_plot_names_the_tcp_with_a_tool(tmp_path, monkeypatch):
     """With a tool the goal is the tool tip's: the plot shows the TCP's distance (which levels
     off at the goal) and the flange's beside it."""
     pytest.importorskip("matplotlib")
-    import apf_mj.plots as plots
+    import apf_mj.report.plots as plots
     from apf_mj.episode import run_episode
 
     sc = load_scenario("paper_gantry_tool", {"planner.max_steps": 40})

@@ -160,7 +160,7 @@ def test_the_table3_problem_is_feasible_and_its_path_valid_at_a_fine_resolution(
     np.testing.assert_allclose(r.path[0], sc.start_configurations()[0])
     assert 0 < r.time_ms < 3000 and r.states_checked > 0 and r.ik_solutions == 8
     # the path ends on an IK solution of the goal
-    from apf_mj.dh import fk_flange
+    from apf_mj.robots.dh import fk_flange
 
     np.testing.assert_allclose(fk_flange(r.path[-1]), sc.goal.matrix(), atol=1e-6)
     # at a resolution ten times finer: every state valid with the margin less the bound's half

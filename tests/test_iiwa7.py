@@ -1,4 +1,4 @@
-"""The KUKA LBR iiwa 7 R800 (apf_mj.robots.iiwa7) and its arm-angle IK (apf_mj.ik_sew)."""
+"""The KUKA LBR iiwa 7 R800 (apf_mj.robots.iiwa7) and its arm-angle IK (apf_mj.robots.ik_sew)."""
 
 from __future__ import annotations
 
@@ -6,12 +6,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from apf_mj.dh import UR5_DH, fk_flange, fk_frames
 from apf_mj.episode import run_episode
-from apf_mj.ik import UnreachablePoseError, ik_all, ik_solutions, wrap_angle
-from apf_mj.ik_sew import SEWInverseKinematics
-from apf_mj.robot import robot_of_model, robot_spec
 from apf_mj.robots import IIWA7, ROBOTS
+from apf_mj.robots.dh import UR5_DH, fk_flange, fk_frames
+from apf_mj.robots.ik import UnreachablePoseError, ik_all, ik_solutions, wrap_angle
+from apf_mj.robots.ik_sew import SEWInverseKinematics
+from apf_mj.robots.mjcf import robot_of_model, robot_spec
 from apf_mj.scenario import load_scenario
 
 PI = np.pi

@@ -1,13 +1,14 @@
-"""Closed-form UR5 inverse kinematics (apf_mj.ik) against the modified-DH forward kinematics."""
+"""Closed-form UR5 inverse kinematics (apf_mj.robots.ik) against the modified-DH forward
+kinematics."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from apf_mj.dh import UR5_DH, fk_flange, fk_frames
 from apf_mj.errors import ApfMjError
-from apf_mj.ik import MAX_WRIST_REACH, UnreachablePoseError, ik_all, ik_solutions, wrap_angle
+from apf_mj.robots.dh import UR5_DH, fk_flange, fk_frames
+from apf_mj.robots.ik import MAX_WRIST_REACH, UnreachablePoseError, ik_all, ik_solutions, wrap_angle
 
 PI = np.pi
 Q_START = np.array([4 * PI / 3, -PI / 2, 0.0, 0.0, PI, 0.0])  # Table 3 start (singular wrist)

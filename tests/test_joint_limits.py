@@ -12,8 +12,8 @@ from apf_mj.kernels import joint_limits as kernel
 from apf_mj.kernels.layout import pack_joints
 from apf_mj.kinematics import Kinematics
 from apf_mj.planners.apf import APFPlanner
-from apf_mj.robot import robot_spec
 from apf_mj.robots import ROBOTS, UR5
+from apf_mj.robots.mjcf import robot_spec
 from apf_mj.scenario import load_scenario
 from apf_mj.scene import build_scene
 

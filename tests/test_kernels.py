@@ -8,12 +8,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from apf_mj.dh import DHTable, fk_frames
 from apf_mj.kernels import geometry, kinematics
 from apf_mj.kernels.layout import JOINT
 from apf_mj.local_minimum import LocalMinimumDetector
 from apf_mj.obstacles import ALL_KINDS, Box, Floor, Gantry, Sphere
 from apf_mj.robots import ROBOTS
+from apf_mj.robots.dh import DHTable, fk_frames
 
 RNG = np.random.default_rng(11)
 SEVEN = DHTable(  # a 7-axis chain (the iiwa's shape): the kernels take any joint count

@@ -4,8 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from apf_mj.dh import UR5_DH, dh_transform, fk_flange, fk_frames
 from apf_mj.kinematics import Kinematics
+from apf_mj.robots.dh import UR5_DH, dh_transform, fk_flange, fk_frames
 from apf_mj.rotations import (
     euler_zyx_to_matrix,
     matrix_to_euler_zyx,
@@ -54,7 +54,7 @@ def test_fk_table3_start_gimbal_lock(kin):
 
 
 def _plain_dh_fk(q):
-    """Eq. (1) written out once more, independently of apf_mj.dh's loop."""
+    """Eq. (1) written out once more, independently of apf_mj.robots.dh's loop."""
     t = np.eye(4)
     for a, al, d, th in zip(UR5_DH.a, UR5_DH.alpha, UR5_DH.d, q):
         ct, st, ca, sa = np.cos(th), np.sin(th), np.cos(al), np.sin(al)

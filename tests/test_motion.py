@@ -20,7 +20,7 @@ from apf_mj.obstacles import Box, Sphere
 from apf_mj.paths import slerp
 from apf_mj.planners.apf import APFPlanner
 from apf_mj.planners.compiled import FastAPFPlanner
-from apf_mj.robot import robot_spec
+from apf_mj.robots.mjcf import robot_spec
 from apf_mj.scenario import load_scenario, scenario_from_dict
 from apf_mj.scene import build_scene
 from apf_mj.servo import Servo

@@ -139,7 +139,7 @@ def test_cli_run_with_video_and_plots(tmp_path, capsys, sphere_episode):
 
 
 def test_plots_mark_local_minima(tmp_path):
-    from apf_mj.plots import plot_episode
+    from apf_mj.report.plots import plot_episode
 
     sc = load_scenario(
         "paper_table4",

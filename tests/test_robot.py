@@ -4,8 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from apf_mj.dh import fk_flange
-from apf_mj.robot import HOME_Q, JOINT_NAMES, MODEL_PATH, model_xml, ur5_spec
+from apf_mj.robots.dh import fk_flange
+from apf_mj.robots.mjcf import HOME_Q, JOINT_NAMES, MODEL_PATH, model_xml, ur5_spec
 
 from .conftest import TABLE2_START
 

@@ -16,12 +16,9 @@ import numpy as np
 import pytest
 
 from apf_mj.clearance import CapsuleSamples
-from apf_mj.dh import DHTable, fk_flange, fk_frames
 from apf_mj.episode import run_episode
 from apf_mj.errors import ScenarioError
-from apf_mj.ik import URInverseKinematics, ik_all, ik_solutions, wrap_angle
 from apf_mj.kinematics import Kinematics
-from apf_mj.robot import model_xml, robot_of_model, robot_spec
 from apf_mj.robots import (
     IIWA7,
     ROBOTS,
@@ -33,6 +30,9 @@ from apf_mj.robots import (
     UnknownRobotError,
     get_robot,
 )
+from apf_mj.robots.dh import DHTable, fk_flange, fk_frames
+from apf_mj.robots.ik import URInverseKinematics, ik_all, ik_solutions, wrap_angle
+from apf_mj.robots.mjcf import model_xml, robot_of_model, robot_spec
 from apf_mj.scenario import load_scenario, scenario_from_dict
 from apf_mj.scene import build_scene
 
@@ -73,7 +73,7 @@ def kin(robot) -> Kinematics:
 
 
 def _plain_dh(q, table: DHTable) -> np.ndarray:
-    """Frames 1..n of the modified-DH chain, written out again (not apf_mj.dh's loop)."""
+    """Frames 1..n of the modified-DH chain, written out again (not apf_mj.robots.dh's loop)."""
     t = np.eye(4)
     out = []
     for a, al, d, th in zip(table.a, table.alpha, table.d, q):
@@ -308,7 +308,7 @@ def test_ik_defaults_to_the_ur5_and_knows_each_arm():
 
 
 def _reason(pose, robot) -> str:
-    from apf_mj.ik import UnreachablePoseError
+    from apf_mj.robots.ik import UnreachablePoseError
 
     with pytest.raises(UnreachablePoseError) as info:
         ik_solutions(pose, robot)

@@ -11,8 +11,8 @@ from apf_mj.episode import run_episode
 from apf_mj.kernels.self_collision import segment_closest as kernel_segment_closest
 from apf_mj.kinematics import Kinematics
 from apf_mj.planners.apf import APFPlanner
-from apf_mj.robot import robot_spec
 from apf_mj.robots import ROBOTS, UR5
+from apf_mj.robots.mjcf import robot_spec
 from apf_mj.scenario import load_scenario
 from apf_mj.scene import build_scene
 from apf_mj.self_collision import SelfPairs, segment_closest

@@ -10,7 +10,7 @@ import pytest
 from apf_mj.episode import run_episode
 from apf_mj.planners.compiled import FastAPFPlanner
 from apf_mj.pose import Pose
-from apf_mj.robot import robot_spec
+from apf_mj.robots.mjcf import robot_spec
 from apf_mj.scenario import load_scenario
 from apf_mj.servo import Servo
 

@@ -8,14 +8,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from apf_mj.dh import fk_flange
 from apf_mj.episode import run_episode
 from apf_mj.errors import ScenarioError
-from apf_mj.ik import ik_all
 from apf_mj.kinematics import Kinematics
 from apf_mj.pose import Pose
-from apf_mj.robot import robot_of_model, robot_spec
 from apf_mj.robots import UR5, Tool
+from apf_mj.robots.dh import fk_flange
+from apf_mj.robots.ik import ik_all
+from apf_mj.robots.mjcf import robot_of_model, robot_spec
 from apf_mj.scenario import load_scenario, scenario_from_dict
 from apf_mj.scene import build_scene
 

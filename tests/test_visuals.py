@@ -1,4 +1,4 @@
-"""The arms' visual geoms (apf_mj/robot_visuals.py): visual only, along the joint axes, and
+"""The arms' visual geoms (apf_mj/robots/visuals.py): visual only, along the joint axes, and
 the collision capsules, masses, inertias and dynamics exactly as before they came."""
 
 import re
@@ -7,8 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from apf_mj.robot import model_xml, robot_spec
-from apf_mj.robot_visuals import (
+from apf_mj.robots import ROBOTS, Tool
+from apf_mj.robots.mjcf import model_xml, robot_spec
+from apf_mj.robots.visuals import (
     VisualGeom,
     capsule_style,
     iiwa_style,
@@ -16,7 +17,6 @@ from apf_mj.robot_visuals import (
     ur_style,
     visual_style,
 )
-from apf_mj.robots import ROBOTS, Tool
 
 from .test_robots import _seven_joint_robot
 

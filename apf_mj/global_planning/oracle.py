@@ -148,7 +148,7 @@ def goal_configurations(robot, pose: np.ndarray, q_start, q_min, q_max) -> np.nd
     """Every IK solution of the flange pose ``pose`` (4x4), each joint shifted by the multiple of
     2 pi nearest ``q_start`` within [q_min, q_max]; solutions with a joint that fits no shift
     are dropped. Shape (k, n)."""
-    from ..ik import ik_all
+    from ..robots.ik import ik_all
 
     sols = ik_all(pose, robot)
     out = []

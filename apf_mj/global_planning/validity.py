@@ -197,7 +197,7 @@ class ValidityChecker:
     @classmethod
     def for_robot(cls, robot: Robot, obstacles=(), **kw) -> ValidityChecker:
         """A checker on ``robot``'s own model (no scene needed)."""
-        from ..robot import robot_spec
+        from ..robots.mjcf import robot_spec
 
         model = robot_spec(robot).compile()
         return cls(Kinematics(model, robot), obstacles, **kw)

@@ -1,6 +1,6 @@
 """Compiled kinematics of a serial arm from its modified-DH table (any number of joints).
 
-The numpy reference is :mod:`apf_mj.dh` (and MuJoCo's ``mj_kinematics`` in
+The numpy reference is :mod:`apf_mj.robots.dh` (and MuJoCo's ``mj_kinematics`` in
 :class:`apf_mj.kinematics.Kinematics`); tests hold these kernels to both.
 """
 

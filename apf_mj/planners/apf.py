@@ -96,7 +96,7 @@ class APFPlanner:
     """The APF planner on a compiled scene.
 
     Args:
-        model: compiled model containing a robot built by :func:`apf_mj.robot.robot_spec` (and
+        model: compiled model containing a robot built by :func:`apf_mj.robots.mjcf.robot_spec` (and
             whatever else); the robot's description comes from the model
             (:class:`~apf_mj.kinematics.Kinematics`).
         obstacles: the scenario's obstacles.

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dh import DHTable
-from ..ik import URInverseKinematics
 from .base import Capsule, Robot
+from .dh import DHTable
+from .ik import URInverseKinematics
 
 __all__ = [
     "UR_JOINT_NAMES",

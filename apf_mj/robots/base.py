@@ -2,7 +2,7 @@
 
 A :class:`Robot` holds the arm's modified-DH table (its kinematics, exactly), its names, joint
 ranges and speed limits, its collision capsules, masses, servo gains and, optionally, a
-closed-form inverse kinematics. :mod:`apf_mj.robot` writes its MJCF from it; the kinematics,
+closed-form inverse kinematics. :mod:`apf_mj.robots.mjcf` writes its MJCF from it; the kinematics,
 clearance, planners, scenes and scenarios take their data from it. Every per-joint tuple has
 :attr:`Robot.njoints` entries (links and joints are numbered 1..n, as the DH frames are).
 
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dh import DHTable
+from .dh import DHTable
 
 __all__ = ["MODELS_DIR", "TOOL_SIZE", "Capsule", "Robot", "Tool", "ToolIK"]
 
@@ -109,7 +109,7 @@ class Robot:
 
     Attributes:
         name: registry name, also the model's name and file (``models/<name>.xml``).
-        dh: the modified-DH table; its row i is joint i + 1 (:mod:`apf_mj.dh`).
+        dh: the modified-DH table; its row i is joint i + 1 (:mod:`apf_mj.robots.dh`).
         joint_names: hinge joint (and actuator) names, joints 1..n.
         link_names: body names of DH frames 1..n.
         joint_ranges: (low, high) [rad] per joint: the model's joint and servo ranges.
@@ -216,7 +216,7 @@ class Robot:
 
     def tcp_pose(self, q) -> np.ndarray:
         """^0T_tcp at joint angles q [rad]: Eq. (1)'s flange pose times the tool's transform."""
-        from ..dh import fk_flange
+        from .dh import fk_flange
 
         t = fk_flange(q, self.dh)
         return t if self.tool is None else t @ self.tool.matrix()

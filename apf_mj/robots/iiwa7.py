@@ -1,6 +1,6 @@
 """The KUKA LBR iiwa 7 R800: a 7-axis arm (spherical shoulder, elbow, spherical wrist).
 
-Kinematics (modified DH, :mod:`apf_mj.dh`): every link offset a = 0, alpha = (0, -pi/2, pi/2,
+Kinematics (modified DH, :mod:`apf_mj.robots.dh`): every link offset a = 0, alpha = (0, -pi/2, pi/2,
 pi/2, -pi/2, -pi/2, pi/2), d = (0.34, 0, 0.40, 0, 0.40, 0, 0.126) m, no joint offsets: base to
 shoulder axes 0.34 m, shoulder to elbow 0.40 m, elbow to wrist 0.40 m, wrist to flange 0.126 m
 (KUKA's dimensions of the LBR iiwa 7 R800). At q = 0 the arm stands straight up, flange at
@@ -43,17 +43,17 @@ the arm holds a pose under gravity (tests/test_iiwa7.py, tests/test_robots.py); 
 UR models'. The home pose (0, 0.1, 0, -1.2, 0, 1.6, 0) rad is slightly bent upright, the
 flange pointing down at about 0.72 m, well clear of the floor.
 
-Inverse kinematics: :class:`~apf_mj.ik_sew.SEWInverseKinematics`, the analytic shoulder-elbow-
-wrist solution over 16 sampled arm angles (``ik(pose) -> (k, 7)``).
+Inverse kinematics: :class:`~apf_mj.robots.ik_sew.SEWInverseKinematics`, the analytic
+shoulder-elbow-wrist solution over 16 sampled arm angles (``ik(pose) -> (k, 7)``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..dh import DHTable
-from ..ik_sew import SEW_ALPHA, SEWInverseKinematics
 from .base import Capsule, Robot
+from .dh import DHTable
+from .ik_sew import SEW_ALPHA, SEWInverseKinematics
 
 __all__ = ["IIWA7", "IIWA7_DH"]
 

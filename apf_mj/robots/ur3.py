@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dh import DHTable
 from ._ur import URRadii, ur_capsules, ur_robot
+from .dh import DHTable
 
 __all__ = ["UR3", "UR3_DH"]
 

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dh import UR5_DH
 from ._ur import URRadii, ur_capsules, ur_robot
+from .dh import UR5_DH
 
 __all__ = ["UR5"]
 

@@ -24,9 +24,9 @@ class _Checker:
     inverse kinematics, of the base scenario's robot."""
 
     def __init__(self, sweep: Sweep):
-        from ..ik import ik_all
         from ..kinematics import Kinematics
-        from ..robot import robot_spec
+        from ..robots.ik import ik_all
+        from ..robots.mjcf import robot_spec
 
         self.robot = sweep.base.robot_description
         self.kin = Kinematics(robot_spec(self.robot).compile(), self.robot)

@@ -215,7 +215,7 @@ def replay(path, episode: int, variant: int, start_index: int = 0):
     """
     from ..checks import check_index
     from ..episode import run_episode
-    from ..ik import ik_all
+    from ..robots.ik import ik_all
     from ..scene import build_scene
 
     sweep = path if isinstance(path, Sweep) else load_sweep(path)

@@ -1,6 +1,7 @@
 """Closed-form inverse kinematics of the UR arms (UR3, UR5, UR10) from their modified-DH tables.
 
-Convention (see :mod:`apf_mj.dh`): ``^{i-1}T_i = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i)
+Convention (see :mod:`apf_mj.robots.dh`):
+``^{i-1}T_i = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i)
 TransZ(d_i)`` with a = (0, 0, a2, a3, 0, 0), alpha = (0, pi/2, 0, 0, pi/2, -pi/2) and
 d = (d1, 0, 0, d4, d5, d6); for the paper's UR5 (:data:`UR5_DH`) a2 = -0.425 m, a3 = -0.39225 m,
 d1 = 0.089159 m, d4 = 0.10915 m, d5 = 0.09465 m, d6 = 0.0823 m. The UR3 and UR10 have the same
@@ -49,8 +50,8 @@ import math
 
 import numpy as np
 
-from apf_mj.dh import UR5_DH, DHTable, dh_transform, fk_flange
 from apf_mj.errors import ApfMjError
+from apf_mj.robots.dh import UR5_DH, DHTable, dh_transform, fk_flange
 
 __all__ = [
     "MAX_WRIST_REACH",

@@ -40,11 +40,11 @@ from typing import cast
 
 import numpy as np
 
-from .episode import OUTCOMES
-from .errors import ApfMjError, ApfMjTypeError
-from .outputs import resolve_folder, save_figure, write_atomic
-from .sweep.results import CSV_NAME, read_folder
-from .sweep.table import Table
+from ..episode import OUTCOMES
+from ..errors import ApfMjError, ApfMjTypeError
+from ..outputs import resolve_folder, save_figure, write_atomic
+from ..sweep.results import CSV_NAME, read_folder
+from ..sweep.table import Table
 
 __all__ = [
     "by_speed",
@@ -148,7 +148,7 @@ def _feasibility(t: Table, m: np.ndarray, reached: np.ndarray) -> dict:
 def _by_margin(t: Table, m: np.ndarray, reached: np.ndarray) -> dict[str, dict]:
     """Success over the rows ``m`` with a path at each clearance of the ladder (their
     ``feasible_margin`` at least that margin), with Wilson intervals: {"0.02": {...}, ...}."""
-    from .global_planning.oracle import LADDER
+    from ..global_planning.oracle import LADDER
 
     have = t.columns()["feasible_margin"]
     out = {}
@@ -689,7 +689,7 @@ def _plots(summary: dict, rows: Table, out: Path, name: str = "") -> list[Path]:
 
 def _write_set_report(out: Path, parts: list[dict], *, plots: bool) -> dict:
     """The report of a sweep set's folder: each part's, then one table of them all."""
-    from .sweep.sets import part_folder
+    from ..sweep.sets import part_folder
 
     combined: dict = {}
     lines = [f"# Sweep set report: {out.name}", "", _SET_HEADER, _SET_RULE]
@@ -813,7 +813,7 @@ def write_report(out_dir, *, plots: bool = True) -> dict:
     reports each part in its own folder and writes one table of them all in
     ``OUT/report.md``; its summary's labels are ``PART: VARIANT``. No file is written through
     a symbolic link (:mod:`apf_mj.outputs`)."""
-    from .sweep.sets import set_parts
+    from ..sweep.sets import set_parts
 
     out = resolve_folder(out_dir, "results folder")
     parts = set_parts(out) if out.is_dir() else None

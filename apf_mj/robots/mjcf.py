@@ -14,12 +14,12 @@ less the excluded neighbours) is an explicit ``<pair>``, so MuJoCo checks exactl
 Collision geometry (the paper's "poly-articulated cylinders") is the robot's capsules (group 3);
 masses, joint ranges and servo gains are the robot's (:mod:`apf_mj.robots`, README "Robots").
 What a frame shows are the visual geoms (group 2: no contacts, no mass) of the robot's family
-style, :mod:`apf_mj.robot_visuals` (joint housings, tubes, base, tool). The model
+style, :mod:`apf_mj.robots.visuals` (joint housings, tubes, base, tool). The model
 names its robot in a custom text element (:data:`ROBOT_TEXT`), so :func:`robot_of_model` (and
 :class:`~apf_mj.kinematics.Kinematics`) find the description of any scene built on it.
 
-``apf-mj model`` (or ``python -m apf_mj.robot``) rewrites ``models/<robot>.xml`` for every robot;
-a test keeps those files in sync.
+``apf-mj model`` (or ``python -m apf_mj.robots.mjcf``) rewrites ``models/<robot>.xml`` for every
+robot; a test keeps those files in sync.
 """
 
 from __future__ import annotations
@@ -29,10 +29,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ..outputs import write_atomic
+from . import ROBOTS, UR5, Capsule, Robot, Tool, get_robot
 from .dh import DHTable
-from .outputs import write_atomic
-from .robot_visuals import visual_style
-from .robots import ROBOTS, UR5, Capsule, Robot, Tool, get_robot
+from .visuals import visual_style
 
 __all__ = [
     "JOINT_NAMES",
@@ -203,7 +203,7 @@ def robot_spec(robot: Robot | str = UR5) -> mujoco.MjSpec:
 
 
 def _add_visuals(spec: mujoco.MjSpec, robot: Robot, bodies, visual) -> None:
-    """The robot's visual geoms (:func:`apf_mj.robot_visuals.visual_style`): group 2, no
+    """The robot's visual geoms (:func:`apf_mj.robots.visuals.visual_style`): group 2, no
     contacts, no mass (the ``visual`` default), each on its link's body (0: the base)."""
     style = visual_style(robot)
     for name, m in style.materials.items():
@@ -240,7 +240,7 @@ def robot_of_model(model: mujoco.MjModel) -> Robot:
     if name is None:
         raise ValueError(
             f"the model names no robot (no <text name={ROBOT_TEXT!r}>); build it with "
-            "apf_mj.robot.robot_spec"
+            "apf_mj.robots.mjcf.robot_spec"
         )
     if name not in ROBOTS:
         raise ValueError(f"model names robot {name!r}, not one of {list(ROBOTS)}")
@@ -267,7 +267,7 @@ def write_model(robot: Robot | str = UR5, path: str | Path | None = None) -> Pat
     """Write ``robot``'s MJCF to ``path`` (default ``<name>.xml`` in
     :func:`apf_mj.resources.model_output_dir`: a checkout's ``models/``, else ``./models``; an
     installed package is never written to); return the path."""
-    from .resources import model_output_dir
+    from ..resources import model_output_dir
 
     if isinstance(robot, str):
         robot = get_robot(robot)

@@ -1,4 +1,5 @@
-"""What the arms look like: the visual geoms :func:`apf_mj.robot.robot_spec` adds to each link.
+"""What the arms look like: the visual geoms :func:`apf_mj.robots.mjcf.robot_spec` adds to each
+link.
 
 The collision capsules (group 3) are what the planner and MuJoCo's contacts see; the visual geoms
 (group 2: no contacts, no mass) are what a frame shows. Both come from the robot description
@@ -32,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .robots import IIWA7, UR5, Capsule, Robot
+from . import IIWA7, UR5, Capsule, Robot
 
 __all__ = [
     "Material",

@@ -1,7 +1,7 @@
 """Analytic inverse kinematics of a 7-axis spherical-shoulder / elbow / spherical-wrist arm
 (the KUKA LBR iiwa, :mod:`apf_mj.robots.iiwa7`) over its arm angle.
 
-Structure (modified DH, :mod:`apf_mj.dh`; ``^{i-1}T_i = RotX(alpha_{i-1}) TransX(a_{i-1})
+Structure (modified DH, :mod:`apf_mj.robots.dh`; ``^{i-1}T_i = RotX(alpha_{i-1}) TransX(a_{i-1})
 RotZ(theta_i) TransZ(d_i)``): a = 0, alpha = (0, -pi/2, pi/2, pi/2, -pi/2, -pi/2, pi/2),
 d = (d1, 0, d3, 0, d5, 0, d7), no offsets. Axes 1, 2, 3 meet at the shoulder S = (0, 0, d1)
 (frames 1 and 2 share their origin), axis 4 passes through the elbow E (frames 3 and 4), axes 5,
@@ -41,7 +41,7 @@ k / n_psi), i.e. up to 8 n_psi candidates, and keeps those that
 
 * lie within the joint ranges (angles wrapped to [-pi, pi) first; the iiwa's ranges are all
   narrower than +-pi, so each joint has at most one representative),
-* reproduce the pose through :func:`apf_mj.dh.fk_flange` (position error < 1e-7 m, largest
+* reproduce the pose through :func:`apf_mj.robots.dh.fk_flange` (position error < 1e-7 m, largest
   rotation-matrix entry error < 1e-7; this also drops non-rigid rotation blocks),
 * differ from every solution kept before by at least 1e-6 rad in some joint (wrap-aware).
 
@@ -76,7 +76,7 @@ def _wrap(q: np.ndarray) -> np.ndarray:
 
 def _batch_fk(table: DHTable, q: np.ndarray) -> np.ndarray:
     """^0T_n of many configurations q (k, n) at once, shape (k, 4, 4): the DH chain of
-    :func:`apf_mj.dh.fk_flange`, joint by joint, for all rows together."""
+    :func:`apf_mj.robots.dh.fk_flange`, joint by joint, for all rows together."""
     k = q.shape[0]
     t = np.broadcast_to(np.eye(4), (k, 4, 4)).copy()
     for i in range(table.njoints):
@@ -109,7 +109,7 @@ class SEWInverseKinematics:
     """The arm-angle closed form above for one table of the iiwa's structure.
 
     ``solver(pose)`` returns every solution found, shape (k, 7) (see the module docstring); it
-    is the robot's :attr:`~apf_mj.robots.Robot.ik`, called by :func:`apf_mj.ik.ik_all`.
+    is the robot's :attr:`~apf_mj.robots.Robot.ik`, called by :func:`apf_mj.robots.ik.ik_all`.
 
     Args:
         table: the modified-DH table (a = 0, alpha = :data:`SEW_ALPHA`, d = (d1, 0, d3, 0, d5,

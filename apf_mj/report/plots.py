@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ApfMjError
-from .outputs import save_figure
+from ..errors import ApfMjError
+from ..outputs import save_figure
 
 __all__ = ["joint_labels", "plot_episode"]
 

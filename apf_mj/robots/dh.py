@@ -2,8 +2,8 @@
 
 This is the paper's own formulation (Table 1, the transform printed before Eq. (1), and Eq. (1)),
 for any number of joints. A robot's table (:attr:`apf_mj.robots.Robot.dh`; the UR5's is
-:data:`UR5_DH`) builds its MJCF (:mod:`apf_mj.robot`) and is the independent reference that the
-MuJoCo-based kinematics (:mod:`apf_mj.kinematics`) is tested against.
+:data:`UR5_DH`) builds its MJCF (:mod:`apf_mj.robots.mjcf`) and is the independent reference
+that the MuJoCo-based kinematics (:mod:`apf_mj.kinematics`) is tested against.
 """
 
 from __future__ import annotations
