@@ -19,7 +19,7 @@ import numpy as np
 
 from .base import Capsule, Robot
 from .dh import DHTable
-from .ik import URInverseKinematics
+from .ik_ur import URInverseKinematics
 
 __all__ = [
     "UR_JOINT_NAMES",

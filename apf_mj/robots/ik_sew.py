@@ -57,7 +57,7 @@ import math
 import numpy as np
 
 from .dh import DHTable, fk_frames
-from .ik import _check_pose
+from .ik_ur import _check_pose
 
 __all__ = ["SEW_ALPHA", "SEWInverseKinematics"]
 
