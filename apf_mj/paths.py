@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 
 from .errors import ScenarioError
+from .readers.angles import parse_angle
+from .readers.inputs import read_input_bytes
 from .rotations import euler_zyx_to_matrix, matrix_to_quat
 
 __all__ = ["MAX_CSV_FIELDS", "MAX_CSV_LINE", "MAX_WAYPOINTS", "Path3", "slerp"]
@@ -191,13 +193,11 @@ class Path3:
         """A path from a CSV file with a header: ``t, x, y, z`` and optionally ``qw, qx, qy, qz``
         or ``yaw, pitch, roll`` [s, m, rad].
 
-        Bounded: a regular file of at most :data:`~apf_mj.inputs.MAX_INPUT_BYTES` (64 MiB),
+        Bounded: a regular file of at most :data:`~apf_mj.readers.inputs.MAX_INPUT_BYTES` (64 MiB),
         at most :data:`MAX_WAYPOINTS` rows, :data:`MAX_CSV_FIELDS` fields and
         :data:`MAX_CSV_LINE` characters a line; every number finite (``nan``, ``inf`` are
         refused) and within the bounds of a waypoint table's. ``owner``: the scenario file
         whose ``key`` names this one (named in the error about a path with a NUL byte)."""
-        from .inputs import read_input_bytes
-
         p = Path(csv_path)
         raw = read_input_bytes(p, key=key, owner=owner, what="CSV file")
         try:
@@ -340,8 +340,6 @@ def _vector(v: Any, n: int, key: str, path) -> np.ndarray:
 def _angles(v: Any, key: str, path) -> np.ndarray:
     """Three angles [rad]: numbers or expressions of pi ("pi/2"), as a scenario's poses take
     them, each within +-4 pi."""
-    from .scenario import parse_angle
-
     if not isinstance(v, (list, tuple)) or len(v) != 3:
         raise ScenarioError(path, key, "a list of 3 angles [rad] (numbers or expressions of pi)", v)
     out = []

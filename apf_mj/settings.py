@@ -27,6 +27,7 @@ __all__ = [
     "MAX_SEARCH_TIME",
     "MAX_SIM_TIME",
     "PLANNER_BOUNDS",
+    "PLANNER_CHOICES",
     "REPULSION_PROFILES",
     "SIMULATION_BOUNDS",
     "PlannerSettings",
@@ -37,7 +38,6 @@ __all__ = [
 
 FIELD_VARIANTS = ("radial", "literal")
 REPULSION_PROFILES = ("continuous", "paper", "firas")
-ALGORITHMS = ("apf", "apf-khatib", "mink", "ompl", "apf-guided")
 IMPLEMENTATIONS = ("fast", "reference")
 
 _GAIN = 1e6  # upper bound of gains and thresholds: 1e308 overflows the torques
@@ -122,6 +122,35 @@ MAX_SETTLE_TICKS = 100_000
 MAX_PHYSICS_STEPS = 10_000_000
 #: ... and simulate at most this long [s]: max_steps * control_period + settle_time.
 MAX_SIM_TIME = 3600.0
+
+
+#: The choices of each string field of PlannerSettings but ``algorithm``, whose names are the
+#: planner registry's (:data:`apf_mj.planners.registry.ALGORITHMS`), checked where files are
+#: read (:mod:`apf_mj.readers.planner`) and where a planner is built: the settings import no
+#: planner.
+PLANNER_CHOICES: dict[str, tuple[str, ...]] = {
+    "repulsion_profile": REPULSION_PROFILES,
+    "implementation": IMPLEMENTATIONS,
+    "gantry_field": FIELD_VARIANTS,
+}
+
+
+def _number_fault(value) -> str | None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return "a number"
+    if not math.isfinite(value) or value < 0:
+        return "a finite number >= 0"
+    return None
+
+
+#: What a value of each field type of PlannerSettings must be: its type's test, which says
+#: what was expected (None: it is one). The ints' ranges are PLANNER_BOUNDS'.
+_TYPE_FAULTS = {
+    "float": _number_fault,
+    "int": lambda v: "a whole number" if isinstance(v, bool) or not isinstance(v, int) else None,
+    "bool": lambda v: None if isinstance(v, bool) else "true or false",
+    "str": lambda v: None,  # the choices below (and the registry's algorithm names)
+}
 
 
 def _check_bounds(obj, bounds: dict) -> None:
@@ -217,31 +246,14 @@ class PlannerSettings:
     def __post_init__(self):
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.type in ("float", float):
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise ValueError(f"{f.name}: expected a number, got {value!r}")
-                if not math.isfinite(value) or value < 0:
-                    raise ValueError(f"{f.name}: expected a finite number >= 0, got {value!r}")
-            elif f.type in ("int", int):  # its range: PLANNER_BOUNDS (guided_max_queries >= 0)
-                if isinstance(value, bool) or not isinstance(value, int):
-                    raise ValueError(f"{f.name}: expected a whole number, got {value!r}")
-            elif f.type in ("bool", bool):
-                if not isinstance(value, bool):
-                    raise ValueError(f"{f.name}: expected true or false, got {value!r}")
-        if self.repulsion_profile not in REPULSION_PROFILES:
-            raise ValueError(
-                f"repulsion_profile: expected one of {list(REPULSION_PROFILES)}, "
-                f"got {self.repulsion_profile!r}"
-            )
-        for name, choices in (("algorithm", ALGORITHMS), ("implementation", IMPLEMENTATIONS)):
+            fault = _TYPE_FAULTS[getattr(f.type, "__name__", f.type)](value)
+            if fault is not None:
+                raise ValueError(f"{f.name}: expected {fault}, got {value!r}")
+        for name, choices in PLANNER_CHOICES.items():
             if getattr(self, name) not in choices:
                 raise ValueError(
                     f"{name}: expected one of {list(choices)}, got {getattr(self, name)!r}"
                 )
-        if self.gantry_field not in FIELD_VARIANTS:
-            raise ValueError(
-                f"gantry_field: expected one of {list(FIELD_VARIANTS)}, got {self.gantry_field!r}"
-            )
         _check_bounds(self, PLANNER_BOUNDS)
         search = self.ompl_budget * self.guided_max_queries
         if search > MAX_SEARCH_TIME:

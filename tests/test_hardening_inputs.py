@@ -17,8 +17,8 @@ import pytest
 
 from apf_mj.cli import _parse_overrides, main
 from apf_mj.errors import ApfMjError, ScenarioError
-from apf_mj.inputs import MAX_INPUT_BYTES, read_input_bytes
 from apf_mj.paths import MAX_CSV_FIELDS, MAX_CSV_LINE, MAX_WAYPOINTS, Path3
+from apf_mj.readers.inputs import MAX_INPUT_BYTES, read_input_bytes
 from apf_mj.robots import Tool
 from apf_mj.scenario import (
     MAX_NESTING,

@@ -24,7 +24,7 @@ import os
 import stat
 from pathlib import Path
 
-from .errors import ScenarioError
+from ..errors import ScenarioError
 
 __all__ = ["MAX_INPUT_BYTES", "read_input_bytes", "shown_path"]
 
