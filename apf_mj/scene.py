@@ -81,6 +81,11 @@ class Scene:
         self._floor_adr = int(m.sensor_adr[m.sensor(self.floor_sensor).id])
         self._self_adr = int(m.sensor_adr[m.sensor(self.self_sensor).id])
 
+    def sensor_addresses(self) -> np.ndarray:
+        """The ``sensordata`` addresses of every contact sensor's "found" count: the obstacles',
+        the floor's and the self-collision one (the lockstep engine reads them per step)."""
+        return np.concatenate([self._contact_adr, [self._floor_adr, self._self_adr]]).astype(int)
+
     def obstacle_contacts(self, data: mujoco.MjData) -> int:
         """Robot-obstacle contacts MuJoCo found in ``data`` (after a forward or a step)."""
         return int(data.sensordata[self._contact_adr].sum())

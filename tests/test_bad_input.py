@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import apf_mj.episode as episode_mod
+import apf_mj.episode.observers as observers_mod
 from apf_mj.clearance import CapsuleSamples
 from apf_mj.cli import main
 from apf_mj.errors import ApfMjError, ScenarioError
@@ -219,7 +220,8 @@ def test_every_number_setting_has_bounds_that_hold_the_defaults():
 
 
 def test_the_sample_count_is_bounded_where_it_is_computed():
-    kin = Kinematics(build_scene(load_scenario("paper_sphere")).model)
+    sc = load_scenario("paper_sphere")
+    kin = Kinematics(build_scene(sc).model, sc.robot_description)
     for spacing in (1e-9, 0.0, float("nan")):
         with pytest.raises(ValueError, match="sample spacing"):
             CapsuleSamples(kin, spacing)
@@ -304,15 +306,15 @@ def test_a_blow_up_below_mujocos_warning_is_diverged():
 
 
 def test_without_the_state_check_the_same_blow_up_was_a_collision(monkeypatch):
-    monkeypatch.setattr(episode_mod, "MAX_JOINT_SPEED", math.inf)
-    monkeypatch.setattr(episode_mod, "MAX_TRACKING_ERROR", math.inf)
+    monkeypatch.setattr(observers_mod, "MAX_JOINT_SPEED", math.inf)
+    monkeypatch.setattr(observers_mod, "MAX_TRACKING_ERROR", math.inf)
     sc = load_scenario("paper_sphere", {"planner.max_steps": 40})
     r, _ = episode_mod.run_episode(sc, on_tick=_kick(10, qvel=1000.0))
     assert r.outcome == "collision"
 
 
 def test_tracking_error_beyond_a_radian_is_diverged(monkeypatch):
-    monkeypatch.setattr(episode_mod, "MAX_JOINT_SPEED", math.inf)
+    monkeypatch.setattr(observers_mod, "MAX_JOINT_SPEED", math.inf)
     sc = load_scenario("paper_sphere", {"planner.max_steps": 40})
     r, _ = episode_mod.run_episode(sc, on_tick=_kick(10, ctrl=0.0, qpos=3.0))
     assert r.outcome == "diverged" and "tracking error" in r.reason

@@ -8,6 +8,7 @@ import numpy as np
 from apf_mj import episode as episode_mod
 from apf_mj.cli import main
 from apf_mj.episode import OUTCOMES, run_episode
+from apf_mj.episode import engine as engine_mod
 from apf_mj.scenario import load_scenario
 
 from .conftest import TABLE2_START
@@ -62,7 +63,7 @@ def test_diverged(monkeypatch):
         if calls["n"] == 20:
             d.qvel[0] = np.nan
 
-    monkeypatch.setattr(episode_mod.mujoco, "mj_step", bad_step)
+    monkeypatch.setattr(engine_mod.mujoco, "mj_step", bad_step)
     r, _ = run_episode(load_scenario("paper_sphere"))
     assert r.outcome == "diverged"
 
@@ -110,7 +111,7 @@ def test_min_clearance_is_the_exact_minimum_over_the_motion():
     sc = load_scenario("paper_gantry", {"planner.max_steps": 300})
     scene = build_scene(sc)
     r, traj = run_episode(sc, scene=scene, record=True, mode="kinematic")
-    kin = Kinematics(scene.model)
+    kin = Kinematics(scene.model, sc.robot_description)
     brute = []
     for q in traj.q:
         kin.update(q)

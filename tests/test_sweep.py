@@ -259,19 +259,17 @@ def test_resume_after_kill_loses_and_duplicates_nothing(tmp_path):
 
 
 def test_an_episode_that_raises_is_an_error_row(tmp_path, sweep_file, monkeypatch):
-    import apf_mj.episode as episode
+    from apf_mj.episode.engine import Episode
 
-    real = episode.run_episode
+    real = Episode.initialize_episode
+    radius = problem(load_sweep(sweep_file), 2)[0].obstacles[0].radius
 
-    def flaky(sc, q0=None, **kw):
-        if (
-            abs(sc.obstacles[0].radius - problem(load_sweep(sweep_file), 2)[0].obstacles[0].radius)
-            < 1e-12
-        ):
+    def flaky(self, q0):  # every engine path (one by one, lockstep) initialises the episode
+        if abs(self.scenario.obstacles[0].radius - radius) < 1e-12:
             raise RuntimeError("boom")
-        return real(sc, q0, **kw)
+        return real(self, q0)
 
-    monkeypatch.setattr(episode, "run_episode", flaky)
+    monkeypatch.setattr(Episode, "initialize_episode", flaky)
     run_sweep(sweep_file, tmp_path / "e", workers=1, progress=False)
     rows = read_rows(tmp_path / "e" / "episodes.csv")
     errors = [r for r in rows if r["outcome"] == "error"]

@@ -48,6 +48,7 @@ __all__ = [
     "process_backend",
     "ray_backend",
     "run_task",
+    "run_tasks",
     "serial_backend",
     "ship_env",
 ]
@@ -112,7 +113,9 @@ def _validity_checker(sc: Scenario, scene, margin: float | None = None):
     if key not in checkers:
         if len(checkers) > 64:
             checkers.clear()
-        checkers[key] = ValidityChecker(Kinematics(scene.model), sc.obstacles, margin=margin)
+        checkers[key] = ValidityChecker(
+            Kinematics(scene.model, sc.robot_description), sc.obstacles, margin=margin
+        )
     return checkers[key]
 
 
@@ -157,10 +160,34 @@ def _label(i: int, k: int, sc: Scenario, scene, q0) -> dict:
 def run_task(key: str, i: int, v: int) -> list[dict]:
     """All rows of problem ``i`` under variant ``v`` (one per start configuration) of the sweep
     installed under ``key`` in this process."""
-    from ..episode import run_episode
+    return run_tasks(key, [(i, v)])[0]
 
+
+#: Tasks a local worker runs at once, their episodes in lockstep (:mod:`apf_mj.episode.batch`).
+BATCH_TASKS = 16
+
+
+def run_tasks(key: str, tasks: list[Task]) -> list[list[dict]]:
+    """The rows of each of ``tasks`` (problem, variant) of the sweep installed under ``key``,
+    in order. Their episodes run in lockstep, a batch per scene and variant, where the lockstep
+    takes them (physics, standing scenes: :func:`apf_mj.episode.batch.can_lockstep`), else one
+    by one; the rows are the same either way (tests/test_lockstep.py)."""
     if _CACHE.get("key") != key:
         raise ApfMjError("this worker holds another sweep than the task's (a bug)")
+    out: list[list[dict]] = []
+    pending: list[tuple[dict, Any, Any]] = []  # (row, episode, q0), one per start
+    for i, v in tasks:
+        rows = _task_rows(i, v, pending)
+        out.append(rows)
+    _run_pending(pending)
+    return out
+
+
+def _task_rows(i: int, v: int, pending: list) -> list[dict]:
+    """Task (i, v)'s rows before their episodes run (their episodes appended to ``pending``),
+    or its error rows."""
+    from ..episode import Episode
+
     sweep, checker = _CACHE["sweep"], _CACHE["checker"]
     try:
         sc, params = problem(sweep, i, checker)
@@ -190,19 +217,55 @@ def run_task(key: str, i: int, v: int) -> list[dict]:
             **_label(i, k, sc, scene, q0),
         }
         try:
-            result, _ = run_episode(sc, q0, start_index=k, mode=sweep.mode, scene=scene)
-            row.update(result_cells(result))
+            ep = Episode(sc, start_index=k, mode=sweep.mode, scene=scene)
+            pending.append((row, ep, q0))
         except Exception as exc:  # noqa: BLE001
             row.update(outcome="error", reason=f"{type(exc).__name__}: {exc}")
         rows.append(row)
     return rows
 
 
+def _run_pending(pending: list) -> None:
+    """Run the episodes of ``pending`` and fill their rows: in lockstep per scene (the scene
+    object) where they can, else one by one; an episode that raises is an error row."""
+    from ..episode.batch import can_lockstep, run_lockstep
+
+    groups: dict[int, list] = {}
+    for item in pending:
+        _, ep, _ = item
+        if can_lockstep(ep):
+            groups.setdefault(id(ep.scene), []).append(item)
+        else:
+            _run_one(item)
+    for items in groups.values():
+        try:
+            results = run_lockstep([ep for _, ep, _ in items], [q0 for _, _, q0 in items])
+        except Exception:  # noqa: BLE001 - find the episode that raises: one by one
+            for row, ep, q0 in items:
+                again = type(ep)(
+                    ep.scenario, start_index=ep.start_index, mode=ep.mode, scene=ep.scene
+                )
+                _run_one((row, again, q0))
+            continue
+        for (row, _, _), result in zip(items, results):
+            row.update(result_cells(result))
+
+
+def _run_one(item) -> None:
+    row, ep, q0 = item
+    try:
+        result, _ = ep.run(q0)
+        row.update(result_cells(result))
+    except Exception as exc:  # noqa: BLE001
+        row.update(outcome="error", reason=f"{type(exc).__name__}: {exc}")
+
+
 def serial_backend(sweep: Sweep, tasks: Iterable[Task]) -> Iterator[Done]:
     """Yield (task, rows) for each task, run one after the other in this process."""
     key = _install(sweep)
-    for t in tasks:
-        yield t, run_task(key, *t)
+    it = iter(tasks)
+    while chunk := list(itertools.islice(it, BATCH_TASKS)):
+        yield from zip(chunk, run_tasks(key, chunk))
 
 
 def _init_worker(sweep: Sweep) -> None:
@@ -259,25 +322,26 @@ def process_backend(sweep: Sweep, tasks: Iterable[Task], workers: int) -> Iterat
     while not exhausted or suspects:
         pool = pool_of(workers)
         try:
-            futures: dict[Any, Task] = {}
+            futures: dict[Any, list[Task]] = {}
             while True:
                 while not exhausted and not suspects and len(futures) < 2 * workers:
-                    t = next(queue, None)
-                    if t is None:
+                    chunk = list(itertools.islice(queue, BATCH_TASKS))
+                    if len(chunk) < BATCH_TASKS:
                         exhausted = True
+                    if not chunk:
                         break
-                    futures[pool.submit(run_task, key, *t)] = t
+                    futures[pool.submit(run_tasks, key, chunk)] = chunk
                 if not futures:
                     break
                 done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
                 for f in done:
-                    t = futures.pop(f)
+                    chunk = futures.pop(f)
                     try:
-                        rows = f.result()
+                        answers = f.result()
                     except cf.process.BrokenProcessPool:
-                        suspects.append(t)
+                        suspects.extend(chunk)
                         continue
-                    yield t, rows
+                    yield from zip(chunk, answers)
             pool.shutdown(wait=True)
         except BaseException:
             _stop_pool(pool)

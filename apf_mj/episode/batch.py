@@ -1,0 +1,206 @@
+"""Many episodes in lockstep: one Python loop per control tick drives N episodes of one scene.
+
+Each tick, every running episode takes its planner step (:meth:`Episode.before_step`), then one
+``mujoco.rollout`` call runs the tick's physics steps of all N (MuJoCo's own loop in C: no Python
+call per physics step), and each episode reads its rows back: the state after every physics step
+(its time) and the sensor data after every physics step (the contact sensors). The observers and
+the verdict then run as in the single-episode loop (:meth:`Episode.after_step`).
+
+The verdict stays exactly the single-episode engine's, and so do the rows, because the lockstep
+only takes the ticks whose physics cannot differ:
+
+* a physics step's result depends on the solver's warm start only when a constraint is active
+  (a contact, a joint at its limit; the scenes have no equality or friction-loss constraints:
+  :func:`lockstep_model` checks), and a rollout starts each tick from a zero warm start;
+* so an episode whose tick sees any contact (a count in any contact sensor after any of its
+  physics steps), a joint within its limit margin, or a state MuJoCo reset (a warning: its
+  time jumps) leaves the lockstep and is run again from its start by the single-episode engine.
+  Such episodes end in a collision or a divergence anyway; their rows are the single engine's.
+
+What runs in lockstep: physics mode, standing obstacles and goal (no ``[goal_path]``, no
+obstacle ``path``), no recording, no ``on_tick``, no pacing, no ``goal_source``: a sweep's
+episodes. Everything else runs :meth:`Episode.run`.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+
+from .engine import Episode
+from .result import EpisodeResult
+
+__all__ = ["lockstep_model", "run_lockstep"]
+
+_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_CTRL = int(mujoco.mjtState.mjSTATE_CTRL)
+
+
+def lockstep_model(model: mujoco.MjModel) -> bool:
+    """Whether ``model``'s physics steps are free of constraints but contacts and joint limits
+    (the ones the lockstep sees): no equality constraints, no friction loss, no tendons."""
+    return (
+        model.neq == 0
+        and model.ntendon == 0
+        and not np.any(model.dof_frictionloss)
+        and not np.any(model.jnt_actfrclimited)
+    )
+
+
+def can_lockstep(ep: Episode) -> bool:
+    """Whether episode ``ep`` (not yet initialised) may run in lockstep (module docstring)."""
+    return (
+        ep.mode == "physics"
+        and not ep.world.active
+        and ep.recorder is None
+        and ep.on_tick is None
+        and ep.pacer is None
+        and ep.goal_source is None
+        and lockstep_model(ep.model)
+    )
+
+
+class _Lockstep:
+    """The arrays of one scene's lockstep: initial states, controls, outputs (grown to the
+    batch), and what a tick's rows are checked against."""
+
+    def __init__(self, model: mujoco.MjModel, substeps: int, adr, sensor_adr: np.ndarray):
+        self.model = model
+        self.substeps = substeps
+        self.nstate = mujoco.mj_stateSize(model, _SPEC)
+        self.data = mujoco.MjData(model)  # the rollout's own (one thread: the calling one)
+        self.runner = mj_rollout.Rollout(nthread=0)
+        self.sensor_adr = sensor_adr
+        # joint limits: a limited joint within its margin of a limit has a constraint
+        jnt = np.flatnonzero(model.jnt_limited)
+        self.limit_qadr = model.jnt_qposadr[jnt]
+        self.lo = model.jnt_range[jnt, 0] + model.jnt_margin[jnt]
+        self.hi = model.jnt_range[jnt, 1] - model.jnt_margin[jnt]
+        self.dt = float(model.opt.timestep)
+        self._n = 0
+
+    def _grow(self, n: int) -> None:
+        if n <= self._n:
+            return
+        m, k = self.model, self.substeps
+        self.state0 = np.zeros((n, self.nstate))
+        self.ctrl = np.zeros((n, k, m.nu))
+        self.warm = np.zeros((n, m.nv))
+        self.states = np.zeros((n, k, self.nstate))
+        self.sensors = np.zeros((n, k, m.nsensordata))
+        self.models = [m] * n
+        self._n = n
+
+    def step(self, episodes: list[Episode], targets: list) -> np.ndarray:
+        """One tick of physics for ``episodes`` toward ``targets``; each episode's data gets the
+        tick's final state. Returns, per episode, whether the tick was exact (module docstring):
+        False means the episode must be run again by the single-episode engine."""
+        n = len(episodes)
+        self._grow(n)
+        for j, (ep, target) in enumerate(zip(episodes, targets)):
+            mujoco.mj_getState(self.model, ep.data, self.state0[j], _SPEC)
+            self.ctrl[j, :, :] = target
+        state0, states, sensors = self.state0[:n], self.states[:n], self.sensors[:n]
+        self.runner.rollout(
+            self.models[:n],
+            [self.data],
+            state0,
+            self.ctrl[:n],
+            control_spec=_CTRL,
+            skip_checks=True,
+            nstep=self.substeps,
+            initial_warmstart=self.warm[:n],
+            state=states,
+            sensordata=sensors,
+            chunk_size=None,
+        )
+        exact = ~np.any(sensors[:, :, self.sensor_adr] != 0.0, axis=(1, 2))
+        # the time after every step: a reset (a MuJoCo warning) sets it back to 0
+        t = state0[:, 0:1] + self.dt * np.arange(1, self.substeps + 1)
+        exact &= np.all(np.abs(states[:, :, 0] - t) <= 1e-9 + 1e-12 * np.abs(t), axis=1)
+        if self.limit_qadr.size:
+            q = states[:, :, 1 + self.limit_qadr]  # the state: time, then qpos
+            exact &= np.all((q > self.lo) & (q < self.hi), axis=(1, 2))
+        for j, ep in enumerate(episodes):
+            if exact[j]:
+                mujoco.mj_setState(self.model, ep.data, states[j, -1], _SPEC)
+                ep.data.ctrl[:] = targets[j]
+        return exact
+
+
+def run_lockstep(episodes: list[Episode], starts: list) -> list[EpisodeResult]:
+    """Run ``episodes`` (fresh :class:`Episode` objects of one scene, each accepted by
+    :func:`can_lockstep`) from their start configurations ``starts``, in lockstep. Returns
+    their results, in order: the same as ``ep.run(q0)`` each, timing fields aside."""
+    results: list[EpisodeResult | None] = [None] * len(episodes)
+    rerun: list[int] = []
+    running: list[int] = []
+    for k, (ep, q0) in enumerate(zip(episodes, starts)):
+        if ep.initialize_episode(q0) is None:
+            running.append(k)
+        else:
+            results[k] = ep.result()[0]
+    if running:
+        first = episodes[running[0]]
+        lock = _Lockstep(
+            first.model,
+            first.scenario.simulation.substeps,
+            first.adr,
+            first.scene.sensor_addresses(),
+        )
+        settling: dict[int, int] = {}  # episode -> settle ticks left
+        while running:
+            ticking, targets = [], []
+            for k in running:
+                target = _next_target(episodes[k], k, settling)
+                if target is None:
+                    results[k] = episodes[k].result()[0]
+                else:
+                    ticking.append(k)
+                    targets.append(target)
+            exact = (
+                lock.step([episodes[k] for k in ticking], targets) if ticking else np.ones(0, bool)
+            )
+            running = []
+            for k, target, ok in zip(ticking, targets, exact):
+                if not ok:
+                    rerun.append(k)
+                elif _after_tick(episodes[k], k, target, settling):
+                    running.append(k)
+                else:
+                    results[k] = episodes[k].result()[0]
+    for k in rerun:  # the single-episode engine, from the start
+        ep = episodes[k]
+        again = Episode(ep.scenario, start_index=ep.start_index, mode=ep.mode, scene=ep.scene)
+        results[k] = again.run(starts[k])[0]
+    return [r for r in results if r is not None]
+
+
+def _next_target(ep: Episode, k: int, settling: dict[int, int]):
+    """The episode's target for this tick (its planner's step, or the settle target), or None
+    when it has ended."""
+    if k in settling:
+        assert ep.planner is not None
+        return ep.planner.q
+    target = ep.before_step()
+    if target is not None:
+        return target
+    n = ep.settle_ticks()
+    if n > 0:
+        settling[k] = n
+        assert ep.planner is not None
+        return ep.planner.q
+    return None
+
+
+def _after_tick(ep: Episode, k: int, target, settling: dict[int, int]) -> bool:
+    """The tick's observers and verdict; whether the episode runs on."""
+    if k not in settling:
+        return ep.after_step(target) is None
+    settling[k] -= 1
+    if ep.settle_tick(target) and settling[k] > 0:
+        return True
+    ep.end_settle()
+    del settling[k]
+    return False

@@ -1,0 +1,91 @@
+"""The lockstep engine (apf_mj.episode.batch): a sweep's rows are the single-episode engine's,
+timing columns aside, on the shipped sweeps' first problems; and the lockstep really ran."""
+
+from __future__ import annotations
+
+import pytest
+
+from apf_mj import load_scenario
+from apf_mj.episode import Episode
+from apf_mj.episode import batch as batch_mod
+from apf_mj.resources import SCENARIO_DIR
+from apf_mj.scene import build_scene
+from apf_mj.sweep import backends, load_sweep
+from apf_mj.sweep.rows import TIMING_COLUMNS
+
+SWEEPS_FAST = ["sweep_gantry"]
+SWEEPS_ALL = sorted(
+    p.stem
+    for p in SCENARIO_DIR.glob("sweep_*.toml")
+    if p.stem not in ("sweep_robots",)  # a set of parts: its parts are listed themselves
+)
+
+
+def _rows(sweep, tasks, *, lockstep: bool, monkeypatch) -> tuple[list[dict], int]:
+    monkeypatch.setattr(backends, "_ompl_installed", lambda: False)  # no labels: not compared
+    calls = {"n": 0}
+    real = batch_mod._Lockstep.step
+
+    def counted(self, episodes, targets):
+        calls["n"] += 1
+        return real(self, episodes, targets)
+
+    monkeypatch.setattr(batch_mod._Lockstep, "step", counted)
+    if not lockstep:
+        monkeypatch.setattr(batch_mod, "can_lockstep", lambda ep: False)
+    backends._CACHE.clear()
+    key = backends._install(sweep)
+    out = [row for rows in backends.run_tasks(key, tasks) for row in rows]
+    monkeypatch.undo()
+    if not lockstep:
+        assert calls["n"] == 0
+    return out, calls["n"]
+
+
+def _compare(name: str, problems: int, monkeypatch) -> int:
+    sweep = load_sweep(SCENARIO_DIR / f"{name}.toml")
+    tasks = [(i, v) for i in range(problems) for v in range(len(sweep.variants))]
+    single, _ = _rows(sweep, tasks, lockstep=False, monkeypatch=monkeypatch)
+    locked, ticks = _rows(sweep, tasks, lockstep=True, monkeypatch=monkeypatch)
+    assert len(single) == len(locked) > 0
+    for a, b in zip(single, locked):
+        a = {k: v for k, v in a.items() if k not in TIMING_COLUMNS}
+        b = {k: v for k, v in b.items() if k not in TIMING_COLUMNS}
+        assert a == b, {k: (a[k], b.get(k)) for k in a if a[k] != b.get(k)}
+    return ticks
+
+
+@pytest.mark.parametrize("name", SWEEPS_FAST)
+def test_lockstep_rows_equal_the_single_engine(name, monkeypatch):
+    ticks = _compare(name, 2, monkeypatch)
+    assert ticks > 100  # the rows came from the lockstep, not from a fallback
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SWEEPS_ALL)
+def test_lockstep_rows_equal_the_single_engine_on_every_shipped_sweep(name, monkeypatch):
+    _compare(name, 3, monkeypatch)
+
+
+def test_a_colliding_episode_is_run_again_by_the_single_engine():
+    """k_rep = 0: the arm hits the sphere; its contact leaves the lockstep, and the row is the
+    single engine's (its contact counts, first contact time and final state to the bit)."""
+    sc = load_scenario("paper_sphere", {"planner.k_rep": 0.0})
+    scene = build_scene(sc)
+    q0 = sc.start_configurations()[0]
+    single, _ = Episode(sc, scene=scene).run(q0)
+    [locked] = batch_mod.run_lockstep([Episode(sc, scene=scene)], [q0])
+    assert single.outcome == locked.outcome == "collision"
+    a, b = single.to_dict(), locked.to_dict()
+    for d in (a, b):
+        d.pop("wall_time"), d.pop("planner_step_us")
+    assert a == b
+
+
+def test_what_cannot_run_in_lockstep_runs_alone():
+    sc = load_scenario("crossing_sphere")  # a moving obstacle
+    assert not batch_mod.can_lockstep(Episode(sc))
+    sc = load_scenario("paper_sphere")
+    assert batch_mod.can_lockstep(Episode(sc))
+    assert not batch_mod.can_lockstep(Episode(sc, mode="kinematic"))
+    assert not batch_mod.can_lockstep(Episode(sc, record=True))
