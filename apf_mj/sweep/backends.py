@@ -126,7 +126,7 @@ def _label(i: int, k: int, sc: Scenario, scene, q0) -> dict:
     and ``ompl_goal_radius``), the same for every variant (computed once per worker and kept);
     empty without OMPL; a label that raises has an empty ``feasible`` and the error as its
     reason, never an error row."""
-    if not _ompl_installed():
+    if not _CACHE["sweep"].oracle or not _ompl_installed():  # (the sweep key oracle = false)
         return {}
     if sc.moving:  # the oracle plans among standing obstacles: no label for a moving scene
         return feasibility_cells(error="a moving scene: the oracle answers for standing obstacles")
