@@ -54,11 +54,12 @@ except ImportError as exc:  # pragma: no cover - exercised where dm-control is m
         "the dm_control environment needs dm-control: pip install 'apf-mj[dm]'"
     ) from exc
 
-from .clearance import ClearanceMonitor
+from .episode.engine import Contacts, at_goal
+from .episode.observers import Clearance, World
 from .kinematics import Kinematics
 from .motion import Motion
 from .planners import make_planner
-from .rotations import quat_angle
+from .planners.problem import Problem
 from .scenario import Scenario
 from .scene import build_scene
 from .settings import MAX_SIM_TIME
@@ -104,16 +105,19 @@ class ApfTask(suite_base.Task):
         self.collision_penalty = check_number(collision_penalty, "collision_penalty", lo=0.0)
         self.scene = build_scene(scenario)
         self.motion = Motion(scenario)
+        self.world = World(self.motion, self.scene)
         self.outcome: str | None = None
         self._kin = None
         self._steps = 0
-        self._contact = False
+        self.contacts = Contacts()  # this control step's, counted after every physics step
 
     def _setup(self, physics):
         if self._kin is None or self._kin.model is not physics.model.ptr:
-            self._kin = Kinematics(physics.model.ptr)
-            self._monitor = ClearanceMonitor(self._kin, self.scenario.obstacles)
+            self._kin = Kinematics(physics.model.ptr, self.scenario.robot_description)
+            self._clearance = Clearance(self._kin, self.scenario.obstacles, self.world)
             self._adr = self._kin.joint_qpos_adr
+        if isinstance(physics, _Physics):
+            physics.task = self  # the engine's per-physics-step hooks: before_substep, sense
 
     def initialize_episode(self, physics):
         self._setup(physics)
@@ -122,30 +126,45 @@ class ApfTask(suite_base.Task):
             physics.data.qpos[self._adr] = q0
             physics.data.ctrl[:] = q0
             self.scene.move(physics.data.ptr, 0.0, self.motion)
-        self._monitor.reset()
+        self._clearance.monitor.reset()
         self._steps = 0
-        self._contact = False
+        self.contacts = Contacts()
         self.outcome = None
 
     def before_step(self, action, physics):
         # finite, one per actuator (a finite target beyond a range is clamped to it, MuJoCo's
         # ctrlrange; a NaN would end in MuJoCo's PhysicsError, an inf be clamped silently)
         physics.set_control(check_vector(action, "action", physics.model.nu, " [rad]"))
-        if self.motion.active:  # the obstacles where they are at this step's start
-            self.scene.move(physics.data.ptr, float(physics.data.time), self.motion)
+        self._setup(physics)
+        self.contacts = Contacts()
         self._steps += 1
+
+    def before_substep(self, data) -> None:
+        """Before every physics step: the mocap obstacles where their paths are (the engine's)."""
+        self.world.move(data)
+
+    def sense(self, data) -> None:
+        """After every physics step: the contact sensors' counts (the engine's
+        :class:`~apf_mj.episode.engine.Contacts`), so no physics step's contact is missed."""
+        scene = self.scene
+        self.contacts.add(
+            scene.obstacle_contacts(data),
+            scene.floor_contacts(data),
+            scene.self_contacts(data),
+            float(data.time),
+        )
 
     def goal(self, physics):
         """The goal where it is now (a moving goal follows its path)."""
         return self.motion.goal(float(physics.data.time))
 
     def after_step(self, physics):
-        data = physics.data.ptr
-        self._contact = bool(
-            self.scene.obstacle_contacts(data)
-            or self.scene.floor_contacts(data)
-            or self.scene.self_contacts(data)
-        )
+        if not isinstance(physics, _Physics):  # a physics of the caller's: the step's end only
+            self.sense(physics.data.ptr)
+
+    @property
+    def _contact(self) -> bool:
+        return self.contacts.any
 
     def action_spec(self, physics):
         m = physics.model.ptr
@@ -184,8 +203,8 @@ class ApfTask(suite_base.Task):
         pos, quat = self._measure(physics)
         t = float(physics.data.time)
         for i in self.motion.moving:
-            self._monitor.set_obstacle(i, self.motion.obstacle(i, t))
-        clear = self._monitor.update(physics.data.qpos[self._adr])
+            self._clearance.monitor.set_obstacle(i, self.world.obstacle(i, t))
+        clear = self._clearance.monitor.update(physics.data.qpos[self._adr])
         goal = self.motion.goal(t)
         return {
             "qpos": physics.data.qpos[self._adr].astype(np.float64),
@@ -211,13 +230,9 @@ class ApfTask(suite_base.Task):
         if self._contact:
             self.outcome = "collision"
             return 0.0
-        pos, quat = self._measure(physics)
-        ps = self.scenario.planner
-        goal = self.goal(physics)
-        if (
-            float(physics.data.time) >= self.motion.duration - 1e-9
-            and np.linalg.norm(np.asarray(goal.position) - pos) <= ps.position_tolerance
-            and quat_angle(goal.quat, quat) <= ps.orientation_tolerance
+        self._setup(physics)
+        if float(physics.data.time) >= self.motion.duration - 1e-9 and at_goal(
+            self._kin, physics.data.qpos[self._adr], self.goal(physics), self.scenario.planner
         ):
             self.outcome = "reached"
             return 0.0
@@ -225,6 +240,26 @@ class ApfTask(suite_base.Task):
             self.outcome = "time_limit"
             return 1.0
         return None
+
+
+class _Physics(dm_mujoco.Physics):
+    """dm_control's Physics, stepping one physics step at a time with the task's hooks around
+    each (the mocap obstacles moved before, the contacts counted after): the episode engine's
+    substeps, so the verdict sees every physics step's contacts, not only the control step's
+    last."""
+
+    task: ApfTask | None = None
+
+    def step(self, nstep: int = 1) -> None:
+        task = self.task
+        if task is None:
+            super().step(nstep)
+            return
+        data = self.data.ptr
+        for _ in range(nstep):
+            task.before_substep(data)
+            super().step(1)
+            task.sense(data)
 
 
 def _distance_bound(scenario: Scenario) -> float:
@@ -249,25 +284,14 @@ class APFPolicy:
     def __init__(self, env: control.Environment):
         task = env.task
         self._env = env
-        self._motion = task.motion
-        self._planner = make_planner(
-            env.physics.model.ptr,
-            task.scenario.obstacles,
-            task.scenario.goal,
-            task.scenario.planner,
-            task.scenario.simulation.control_period,
-        )
+        self._world = task.world
+        self._planner = make_planner(Problem.from_scenario(task.scenario, task.scene))
 
     def __call__(self, time_step) -> np.ndarray:
         if time_step.first():
             self._planner.reset(time_step.observation["qpos"])
-        m = self._motion
-        if m.active:
-            t = float(self._env.physics.data.time)
-            if m.goal_path is not None:
-                self._planner.set_goal(m.goal(t))
-            for i in m.moving:
-                self._planner.set_obstacle(i, m.obstacle(i, t), m.velocity(i, t))
+        if self._world.active:  # the engine's: the goal and obstacles where they are now
+            self._world.to_planner(self._planner, float(self._env.physics.data.time))
         return self._planner.step().q
 
 
@@ -316,6 +340,6 @@ def load(
     task = ApfTask(
         sc, start_index, random=random, step_limit=step_limit, collision_penalty=collision_penalty
     )
-    physics = dm_mujoco.Physics.from_xml_string(task.scene.to_xml())
+    physics = _Physics.from_xml_string(task.scene.to_xml())
     # The task ends episodes itself (termination before truncation), so no limit here.
     return control.Environment(physics, task, time_limit=float("inf"), n_sub_steps=sim.substeps)

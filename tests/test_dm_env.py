@@ -142,3 +142,22 @@ def test_bad_options():
         load("paper_sphere", time_limit=0)
     with pytest.raises(ApfMjError, match="collision_penalty"):
         load("paper_sphere", collision_penalty=-1.0)
+
+
+def test_the_environment_counts_contacts_after_every_physics_step():
+    """The engine's substeps: the task's hooks run around each physics step of a control step
+    (the mocap obstacles moved before, the contacts counted after)."""
+    from apf_mj.dm_env import load
+
+    env = load("paper_sphere")
+    env.reset()
+    seen = {"n": 0}
+    real = env.task.sense
+
+    def counted(data):
+        seen["n"] += 1
+        real(data)
+
+    env.task.sense = counted
+    env.step(env.physics.data.qpos[: env.physics.model.nu].copy())
+    assert seen["n"] == env.task.scenario.simulation.substeps

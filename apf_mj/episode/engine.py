@@ -40,7 +40,7 @@ from ..scene import Scene, build_scene
 from . import observers as obs
 from .result import EpisodeResult, Trajectory, timing
 
-__all__ = ["Contacts", "Episode"]
+__all__ = ["Contacts", "Episode", "at_goal"]
 
 
 class Contacts:
@@ -249,7 +249,7 @@ class Episode:
             info.reached
             and self.goal_source is None
             and t_tick >= duration - 1e-9  # (the physics clock sums its timesteps)
-            and (duration == 0.0 or _at_goal(self.kin, info.q, world.goal, ps))
+            and (duration == 0.0 or at_goal(self.kin, info.q, world.goal, ps))
         ):  # (a moving scene: the episode checks the planner's word against the goal now)
             self.outcome, self.reason = "reached", "goal within tolerance"
             self.steps -= 1  # the last step only confirmed the goal
@@ -395,7 +395,7 @@ class Episode:
         return result, self.recorder.trajectory if self.recorder is not None else None
 
 
-def _at_goal(kin: Kinematics, q, goal, ps) -> bool:
+def at_goal(kin: Kinematics, q, goal, ps) -> bool:
     """Whether the TCP at q is within both tolerances of ``goal`` (a planner that plans to a goal
     it saw once, the ompl baseline, may say "reached" at a goal that has moved since)."""
     kin.update(q)

@@ -103,17 +103,20 @@ class Divergence:
         self.physics = physics
         self.max_tracking_error = 0.0
         self.warn0 = 0
+        self._numbers = None  # a live view of data.warning.number (reading it anew costs ~5 us)
 
     def start(self, data) -> None:
         """The warnings before the first tick (the start's own do not count)."""
-        self.warn0 = warnings(data)
+        self._numbers = data.warning.number
+        self.warn0 = int(self._numbers.sum())
 
     def check(self, ep: Episode, target) -> str | None:
         """Why the simulation has diverged (a reason), or None. Before the contact verdict."""
         data = ep.data
         # MuJoCo's own checks (mj_checkPos/Vel/Acc) turn NaN or runaway (> 1e10) states into
         # warnings; a blow-up below that is caught by the state itself.
-        if warnings(data) > self.warn0:
+        numbers = self._numbers if self._numbers is not None else data.warning.number
+        if int(numbers.sum()) > self.warn0:
             return "simulation diverged (MuJoCo warning: NaN or runaway state)"
         if not self.physics:
             return None if np.isfinite(data.qpos).all() else "simulation diverged (NaN state)"
