@@ -103,7 +103,7 @@ class Divergence:
         self.physics = physics
         self.max_tracking_error = 0.0
         self.warn0 = 0
-        self._numbers = None  # a live view of data.warning.number (reading it anew costs ~5 us)
+        self._numbers: np.ndarray | None = None  # a live view of data.warning.number (~5 us anew)
 
     def start(self, data) -> None:
         """The warnings before the first tick (the start's own do not count)."""

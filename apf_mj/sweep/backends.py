@@ -296,6 +296,8 @@ def _stop_pool(pool) -> None:
         p.join(timeout=5)
 
 
+# complexity 14: one pool loop with its two recoveries (a dead worker's suspects, any exit);
+# split, the pool's lifetime would span functions.
 def process_backend(sweep: Sweep, tasks: Iterable[Task], workers: int) -> Iterator[Done]:
     """Yield (task, rows) as they complete, on a local process pool.
 
@@ -516,6 +518,71 @@ def _check_address(address: str, timeout: float = 10.0) -> None:
         ) from None
 
 
+def _ray_start(ray, workers: int | None, address: str | None, ship_package: bool) -> bool:
+    """Start or connect Ray unless this process is connected; whether this call started it."""
+    # Ray takes folders per job only
+    env: dict[str, Any] = {"runtime_env": ship_env()} if ship_package else {}
+    if ray.is_initialized():
+        if ship_package:
+            raise ApfMjError(
+                "--ray-ship-package: Ray is already initialized in this process; pass "
+                "runtime_env=apf_mj.sweep.backends.ship_env() to its ray.init instead"
+            )
+        return False
+    if address:
+        _check_address(address)
+    try:
+        if address:
+            ray.init(address=address, log_to_driver=False, **env)
+        else:
+            ray.init(
+                num_cpus=workers or os.cpu_count() or 1,
+                include_dashboard=False,
+                log_to_driver=False,
+                **env,
+            )
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        raise ApfMjError(f"Ray could not start or connect ({exc})") from None
+    return True
+
+
+def _ray_cluster(ray, workers, address, ship_package: bool, stats) -> tuple[int, dict]:
+    """The tasks to run at once (``workers``, else the cluster's CPUs) and the node -> import
+    folder map, both also in ``stats``; logs the cluster."""
+    cpus = float(ray.cluster_resources().get("CPU", 0))
+    nodes = sum(1 for n in ray.nodes() if n.get("Alive"))
+    if workers is None:
+        workers = max(1, int(cpus))
+        if cpus < 1:
+            log.warning(
+                "the Ray cluster offers no CPU yet: 1 task at a time; an autoscaling "
+                "cluster grows with the demand: pass --workers N to ask for N CPUs"
+            )
+    info = stats if stats is not None else {}
+    imports: dict[str, str] = {}
+    info.update(
+        address=address or "local", nodes=nodes, cpus=cpus, workers=workers, imports=imports
+    )
+    log.info(
+        f"Ray ({address or 'local'}): {nodes} node(s), {cpus:g} CPUs, up to {workers} "
+        f"task(s) at once{', shipping apf_mj' if ship_package else ''}"
+    )
+    return workers, imports
+
+
+def _ray_answer(ray, ref, sweep: Sweep, t: Task) -> dict:
+    """A finished Ray task's answer; a task that raised or was lost is its error rows."""
+    try:
+        return ray.get(ref)
+    except ray.exceptions.RuntimeEnvSetupError as exc:
+        raise ApfMjError(f"Ray could not set up the workers' runtime_env ({exc})") from None
+    except ray.exceptions.RayTaskError as exc:  # raised in the task: not a death
+        cause = exc.cause if exc.cause is not None else exc
+        return {"rows": error_rows(sweep, *t, f"{type(cause).__name__}: {cause}")}
+    except Exception as exc:  # noqa: BLE001 - a lost task is an error row
+        return {"rows": error_rows(sweep, *t, f"{WORKER_DIED} (Ray: {type(exc).__name__})")}
+
+
 def ray_backend(
     sweep: Sweep,
     tasks: Iterable[Task],
@@ -547,50 +614,10 @@ def ray_backend(
         import ray
     except ImportError:
         raise ApfMjError("the Ray backend needs Ray: pip install 'apf-mj[ray]'") from None
-    started = False
-    # Ray takes folders per job only
-    env: dict[str, Any] = {"runtime_env": ship_env()} if ship_package else {}
-    if not ray.is_initialized():
-        if address:
-            _check_address(address)
-        try:
-            if address:
-                ray.init(address=address, log_to_driver=False, **env)
-            else:
-                ray.init(
-                    num_cpus=workers or os.cpu_count() or 1,
-                    include_dashboard=False,
-                    log_to_driver=False,
-                    **env,
-                )
-        except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise ApfMjError(f"Ray could not start or connect ({exc})") from None
-        started = True
-    elif ship_package:
-        raise ApfMjError(
-            "--ray-ship-package: Ray is already initialized in this process; pass "
-            "runtime_env=apf_mj.sweep.backends.ship_env() to its ray.init instead"
-        )
+    started = _ray_start(ray, workers, address, ship_package)
     in_flight: dict[Any, Task] = {}
     try:
-        cpus = float(ray.cluster_resources().get("CPU", 0))
-        nodes = sum(1 for n in ray.nodes() if n.get("Alive"))
-        if workers is None:
-            workers = max(1, int(cpus))
-            if cpus < 1:
-                log.warning(
-                    "the Ray cluster offers no CPU yet: 1 task at a time; an autoscaling "
-                    "cluster grows with the demand: pass --workers N to ask for N CPUs"
-                )
-        info = stats if stats is not None else {}
-        imports: dict[str, str] = {}
-        info.update(
-            address=address or "local", nodes=nodes, cpus=cpus, workers=workers, imports=imports
-        )
-        log.info(
-            f"Ray ({address or 'local'}): {nodes} node(s), {cpus:g} CPUs, up to {workers} "
-            f"task(s) at once{', shipping apf_mj' if ship_package else ''}"
-        )
+        workers, imports = _ray_cluster(ray, workers, address, ship_package, stats)
         remote = ray.remote(max_retries=1)(_task_function())
         mine = code_identity()
         expected = {k: mine[k] for k in IDENTITY_KEYS}
@@ -607,19 +634,7 @@ def ray_backend(
             done, _ = ray.wait(list(in_flight), num_returns=1)
             for r in done:
                 t = in_flight.pop(r)
-                try:
-                    answer = ray.get(r)
-                except ray.exceptions.RuntimeEnvSetupError as exc:
-                    raise ApfMjError(
-                        f"Ray could not set up the workers' runtime_env ({exc})"
-                    ) from None
-                except ray.exceptions.RayTaskError as exc:  # raised in the task: not a death
-                    cause = exc.cause if exc.cause is not None else exc
-                    answer = {"rows": error_rows(sweep, *t, f"{type(cause).__name__}: {cause}")}
-                except Exception as exc:  # noqa: BLE001 - a lost task is an error row
-                    answer = {
-                        "rows": error_rows(sweep, *t, f"{WORKER_DIED} (Ray: {type(exc).__name__})")
-                    }
+                answer = _ray_answer(ray, r, sweep, t)
                 if "rows" not in answer:
                     raise _mismatch(answer, mine, ship_package)
                 if answer.get("node") is not None and answer["node"] not in imports:
