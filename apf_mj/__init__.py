@@ -108,6 +108,7 @@ _EXPORTS = {
     "ApfMjValueError": "errors",
     "ScenarioError": "errors",
     "Servo": "servo",
+    "Problem": "planners",
     "Pose": "pose",
     "Tool": "robots",
     "Motion": "motion",
@@ -126,6 +127,7 @@ __all__ = [
     "Path3",
     "PlannerSettings",
     "Pose",
+    "Problem",
     "ROBOTS",
     "Robot",
     "Scenario",
@@ -162,6 +164,7 @@ if _TYPE_CHECKING:  # what type checkers and editors see; at run time __getattr_
     from .errors import ApfMjError, ApfMjIndexError, ApfMjTypeError, ApfMjValueError, ScenarioError
     from .motion import Motion
     from .paths import Path3
+    from .planners import Problem
     from .pose import Pose
     from .render import VideoSettings, render_frames, write_video
     from .report import summarize, write_report

@@ -15,31 +15,38 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from .errors import ApfMjTypeError
 from .robots import Robot, get_robot
-from .robots.mjcf import robot_of_model
 from .rotations import matrix_to_quat
 
 __all__ = ["Kinematics"]
 
 
 class Kinematics:
-    """Kinematics of the robot in ``model`` (which may also hold obstacles, floor, cameras).
+    """Kinematics of ``robot`` in ``model`` (which may also hold obstacles, floor, cameras).
 
     Args:
-        model: a compiled model containing a robot built by :func:`apf_mj.robots.mjcf.robot_spec`.
-        robot: its :class:`~apf_mj.robots.Robot` (or registry name); by default the one the
-            model names (:func:`apf_mj.robots.mjcf.robot_of_model`), so every scene's kinematics
-            finds its robot by itself.
+        model: a compiled model containing the robot, built by
+            :func:`apf_mj.robots.mjcf.robot_spec`.
+        robot: its :class:`~apf_mj.robots.Robot` (with its tool, if any) or registry name: the
+            caller says which robot it is (a scenario's ``robot_description``, a planning
+            :class:`~apf_mj.planners.problem.Problem`'s ``robot``); none is read from the model.
 
     Attributes:
         robot: the robot description; ``robot.njoints`` is n below.
     """
 
     def __init__(self, model: mujoco.MjModel, robot: Robot | str | None = None):
-        if robot is None:
+        if robot is None:  # legacy form: removed when the engine switches (issue 21)
+            from .robots.mjcf import robot_of_model
+
             robot = robot_of_model(model)
         elif isinstance(robot, str):
             robot = get_robot(robot)
+        elif not isinstance(robot, Robot):
+            raise ApfMjTypeError(
+                f"robot: expected a Robot or a robot name, got {type(robot).__name__}"
+            )
         self.robot = robot
         self.model = model
         self.data = mujoco.MjData(model)

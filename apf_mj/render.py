@@ -372,7 +372,7 @@ def render_frames(
     configure_ffmpeg()
     model = scene.model
     data = mujoco.MjData(model)
-    kin = Kinematics(model)
+    kin = Kinematics(model, scene.scenario.robot_description)
     adr = kin.joint_qpos_adr
     series = traj.arrays()
     q, times = series["q"], series["time"]
@@ -503,7 +503,7 @@ def overlay_layout(
     """
     model = scene.model
     data = mujoco.MjData(model)
-    kin = Kinematics(model)
+    kin = Kinematics(model, scene.scenario.robot_description)
     adr = kin.joint_qpos_adr
     series = traj.arrays()
     q, times = series["q"], series["time"]

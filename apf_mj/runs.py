@@ -341,7 +341,7 @@ def scene_summary(scenario_or_path) -> str:
     scenario, _ = _load(scenario_or_path, None)
     scene = build_scene(scenario)
     m = scene.model
-    kin = Kinematics(m)
+    kin = Kinematics(m, scenario.robot_description)
     lines = [f"scenario {scenario.name}: {scenario.description}".rstrip(": ")]
     lines.append(
         f"  model: {m.nbody} bodies, {m.njnt} joints, {m.ngeom} geoms, {m.nmesh} meshes, "

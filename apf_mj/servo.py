@@ -1,4 +1,4 @@
-"""The APF planner as a controller for a real control loop, no middleware needed (issue 13).
+"""The planner as a controller for a real control loop, no middleware needed (issue 13).
 
 ::
 
@@ -9,18 +9,23 @@
         servo.set_obstacle(0, replace(ball, center=tracked_center()), velocity=v)  # a moving one
         q_target = servo.step(q_measured)          # send to the position controller
 
-One :meth:`Servo.step` is one compiled APF step (:class:`~apf_mj.planners.compiled.
-FastAPFPlanner`): a joint target at most ``step_size`` from the configuration it starts from.
-``step(q_measured)`` starts from the measured joints (closing the loop on the arm); ``step()``
-without an argument starts from its own last target, exactly as an episode's planner does
-(tested: the same targets as :func:`apf_mj.episode.run_episode` in kinematic mode). Planning is
-on the analytic obstacles; no MuJoCo scene is built (the robot's own model serves the
-kinematics). What a call costs: ``.venv/bin/python benchmarks/servo.py``.
+One :meth:`Servo.step` is one step of the planner ``settings.algorithm`` names, built as every
+front end builds it (:func:`apf_mj.planners.make_planner` from a :class:`~apf_mj.planners.
+Problem`): by default the compiled APF step (:class:`~apf_mj.planners.compiled.FastAPFPlanner`;
+``implementation="reference"``: the numpy one), a joint target at most ``step_size`` from the
+configuration it starts from; "apf-khatib", "mink", "apf-guided" and "ompl" (where OMPL is
+installed) as in an episode. ``step(q_measured)`` starts from the measured joints (closing the
+loop on the arm); ``step()`` without an argument starts from its own last target, exactly as an
+episode's planner does (tested: the same targets as :func:`apf_mj.episode.run_episode` in
+kinematic mode). The APF planners plan on the analytic obstacles with the robot's own model
+(no scene is built); mink composes the robot, the obstacles and a floor into a model for its
+collision constraints. What a call costs: ``.venv/bin/python benchmarks/servo.py``.
 
 A moving obstacle's velocity matters (README, "Moving obstacles"): its repulsion is not faded
 near the goal and looks ``moving_lookahead`` seconds ahead. Pass it to :meth:`Servo.set_obstacle`
 when a tracker gives it; without it, the servo estimates it from the centres of two calls on
-consecutive steps, ``(c_k - c_{k-1}) / period``.
+consecutive steps, ``(c_k - c_{k-1}) / period``. A planner that takes no velocity ignores it, as
+in an episode (mink: positions only; ompl: its path is planned once, at :meth:`Servo.reset`).
 """
 
 from __future__ import annotations
@@ -29,8 +34,9 @@ import numpy as np
 
 from .checks import check_joints, check_number, fail
 from .errors import ApfMjTypeError
+from .planners import Problem, make_planner
 from .planners.base import StepInfo, check_obstacle_update
-from .planners.compiled import FastAPFPlanner
+from .planners.problem import robot_model
 from .pose import Pose
 from .robots import Robot, Tool, get_robot
 from .settings import PlannerSettings
@@ -39,13 +45,14 @@ __all__ = ["Servo"]
 
 
 class Servo:
-    """The APF planner, one step per call (see the module docstring).
+    """The planner, one step per call (see the module docstring).
 
     Args:
         robot: a :class:`~apf_mj.robots.Robot` or a registry name ("ur5", "iiwa7", ...).
         obstacles: the obstacles (:mod:`apf_mj.obstacles`), in the order :meth:`set_obstacle`
             indexes them.
-        settings: planner settings (default :class:`~apf_mj.settings.PlannerSettings`).
+        settings: planner settings (default :class:`~apf_mj.settings.PlannerSettings`):
+            ``algorithm`` picks the planner, ``implementation`` the APF's.
         goal: the TCP goal pose (default: the TCP at the robot's home pose).
         tool: a :class:`~apf_mj.robots.Tool` on the flange, or None.
         period: the control period [s] (one step per period), for the velocity estimate of an
@@ -72,8 +79,6 @@ class Servo:
         tool: Tool | None = None,
         period: float = 0.008,
     ):
-        from .robots.mjcf import robot_spec
-
         if not isinstance(robot, (str, Robot)):
             fail("robot", 'a Robot or a robot name ("ur5", ...)', robot, ApfMjTypeError)
         if tool is not None and not isinstance(tool, Tool):
@@ -84,11 +89,18 @@ class Servo:
         arm = (get_robot(robot) if isinstance(robot, str) else robot).with_tool(tool)
         self.robot = arm
         self.settings = settings or PlannerSettings()
-        model = robot_spec(arm).compile()
+        model = robot_model(arm)
+        jnt = [model.joint(name).id for name in arm.joint_names]
+        self._q_min = model.jnt_range[jnt, 0].copy()
+        self._q_max = model.jnt_range[jnt, 1].copy()
         if goal is None:
             goal = Pose.from_matrix(arm.tcp_pose(arm.home_q))
         self.goal = _check_goal(goal)
-        self._planner = FastAPFPlanner(model, tuple(obstacles), goal, self.settings)
+        self._obstacles = tuple(obstacles)
+        self.problem = Problem(arm, self._obstacles, goal, self.settings, self.period)
+        """The :class:`~apf_mj.planners.Problem` the planner was built from."""
+        self.planner = make_planner(self.problem)
+        """The planner (:class:`~apf_mj.planners.Planner`) ``settings.algorithm`` names."""
         self.last: StepInfo | None = None
         self._steps = 0
         # index -> (step, centre) of the last set_obstacle call, and of the last one before
@@ -100,25 +112,25 @@ class Servo:
     @property
     def obstacles(self) -> tuple:
         """The obstacles as the planner sees them now."""
-        return self._planner.obstacles
+        return self._obstacles
 
     @property
     def q(self) -> np.ndarray:
         """The last target [rad] (the configuration the next ``step()`` starts from)."""
-        return self._planner.q.copy()
+        return self.planner.q.copy()
 
     def reset(self, q) -> None:
         """Start from joint configuration q [rad]: clears the local-minimum window and the
         escape. q: one finite angle per joint, each within its joint's range (as a scenario
         file's ``q``; ApfMjValueError otherwise)."""
-        self._planner.reset(check_joints(self.robot, q, "q"))
+        self.planner.reset(check_joints(self.robot, q, "q"))
         self.last = None
         self._last, self._seen = {}, {}  # no velocity estimate across a reset
 
     def set_goal(self, goal: Pose) -> None:
         """Track ``goal`` (the TCP's pose, a :class:`~apf_mj.pose.Pose`) from the next step on."""
         self.goal = _check_goal(goal)
-        self._planner.set_goal(goal)
+        self.planner.set_goal(goal)
 
     def set_obstacle(self, index: int, obstacle, velocity=None) -> None:
         """Obstacle ``index`` is now ``obstacle`` (the same kind: moved, turned or resized),
@@ -142,7 +154,10 @@ class Servo:
         if seen is not None:
             self._seen[index] = seen
         self._last[index] = (self._steps, centre)
-        self._planner.set_obstacle(index, obstacle, velocity)
+        self.planner.set_obstacle(index, obstacle, velocity)
+        obstacles = list(self._obstacles)
+        obstacles[index] = obstacle
+        self._obstacles = tuple(obstacles)
 
     def step(self, q_measured=None) -> np.ndarray:
         """One planner step; returns the joint target [rad], shape (n,).
@@ -154,9 +169,8 @@ class Servo:
         """
         if q_measured is not None:
             q = check_joints(self.robot, q_measured, "q_measured", in_range=False)
-            j = self._planner._joints
-            self._planner.q = np.clip(q, j["q_min"], j["q_max"])
-        self.last = self._planner.step()
+            self.planner.q = np.clip(q, self._q_min, self._q_max)
+        self.last = self.planner.step()
         self._steps += 1
         return self.last.q.copy()
 

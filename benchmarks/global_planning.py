@@ -54,7 +54,7 @@ def tables() -> None:
     for name in ("paper_gantry", "paper_table4"):
         sc = load_scenario(name, {"planner.algorithm": "ompl"})
         scene = build_scene(sc)
-        kin = Kinematics(scene.model)
+        kin = Kinematics(scene.model, sc.robot_description)
         for i in range(len(sc.start_configurations())):
             r, traj = run_episode(sc, start_index=i, scene=scene, record=True)
             print(

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from apf_mj.episode import run_episode
-from apf_mj.planners import make_planner
+from apf_mj.planners import Problem, make_planner
 from apf_mj.planners.apf import APFPlanner
 from apf_mj.scenario import load_scenario
 
@@ -59,7 +59,7 @@ def test_firas_force_law(sphere_scene):
     sc = load_scenario(
         "paper_sphere", {"planner.algorithm": "apf-khatib", "planner.implementation": "reference"}
     )
-    p = make_planner(sphere_scene.model, sc.obstacles, sc.goal, sc.planner)
+    p = make_planner(Problem.from_scenario(sc, sphere_scene))
     assert isinstance(p, APFPlanner) and p.settings.repulsion_profile == "firas"
     c = np.array(sc.obstacles[0].center)
     u = np.array([0.0, 0.6, 0.8])
@@ -82,10 +82,9 @@ def test_every_algorithm_runs_from_a_scenario(algorithm):
 
 def test_fast_and_reference_khatib_agree(sphere_scene):
     sc = load_scenario("paper_sphere", {"planner.algorithm": "apf-khatib"})
-    fast = make_planner(sphere_scene.model, sc.obstacles, sc.goal, sc.planner)
-    ref = make_planner(
-        sphere_scene.model, sc.obstacles, sc.goal, replace(sc.planner, implementation="reference")
-    )
+    problem = Problem.from_scenario(sc, sphere_scene)
+    fast = make_planner(problem)
+    ref = make_planner(replace(problem, settings=replace(sc.planner, implementation="reference")))
     assert type(fast).__name__ == "FastAPFPlanner"
     for p in (fast, ref):
         p.reset(sc.start_configurations()[0])

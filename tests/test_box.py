@@ -327,7 +327,7 @@ def test_scene_and_clearance_monitor():
     scene = build_scene(sc)
     m = scene.model
     assert m.geom_type[m.geom("obstacle_0").id] == mujoco.mjtGeom.mjGEOM_BOX
-    kin = Kinematics(m)
+    kin = Kinematics(m, sc.robot_description)
     mon = ClearanceMonitor(kin, sc.obstacles)
     rng = np.random.default_rng(7)
     q0 = np.asarray(sc.start.q)

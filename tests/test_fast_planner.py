@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from apf_mj.episode import run_episode
+from apf_mj.planners import Problem
 from apf_mj.planners.apf import APFPlanner
 from apf_mj.planners.compiled import FastAPFPlanner
 from apf_mj.scenario import load_scenario
@@ -69,8 +70,9 @@ def test_every_step_equals_the_reference(name, overrides, start):
     fast step gives the same joints to 1e-12 and the same decisions."""
     sc = load_scenario(name, overrides)
     scene = build_scene(sc)
-    ref = APFPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
-    fast = FastAPFPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
+    problem = Problem(sc.robot_description, sc.obstacles, sc.goal, sc.planner, model=scene.model)
+    ref = APFPlanner(problem)
+    fast = FastAPFPlanner(problem)
     q0 = sc.start_configurations()[start]
     ref.reset(q0)
     fast.reset(q0)

@@ -33,7 +33,7 @@ def _needs_plan():
 def test_reach_bounds_bound_every_link_point_motion():
     """A joint step dq moves no capsule sample by more than sum_j R_j |dq_j|."""
     sc = load_scenario("paper_gantry")
-    kin = Kinematics(build_scene(sc).model)
+    kin = Kinematics(build_scene(sc).model, sc.robot_description)
     reach = reach_bounds(sc.robot_description)
     samples = CapsuleSamples(kin, 0.01)
     radius = samples.radius
@@ -72,7 +72,7 @@ def test_the_checker_never_calls_free_what_mujoco_finds_within_the_margin(name):
     scene = build_scene(sc)
     model = scene.model
     data = mujoco.MjData(model)
-    kin = Kinematics(model)
+    kin = Kinematics(model, sc.robot_description)
     margin = 0.02
     checker = ValidityChecker(kin, sc.obstacles, margin=margin)
     monitor = ClearanceMonitor(kin, sc.obstacles)  # sampled clearances to the obstacles alone
@@ -138,7 +138,7 @@ def test_motion_steps_keep_every_link_point_within_the_motion_step():
 def _dense_clearance(scenario, path, step=0.001) -> float:
     """The exact analytic clearance (obstacles) along a path at a fine resolution (no link point
     moves more than ``step`` between evaluations)."""
-    kin = Kinematics(build_scene(scenario).model)
+    kin = Kinematics(build_scene(scenario).model, scenario.robot_description)
     reach = reach_bounds(scenario.robot_description)
     best = np.inf
     for a, b in zip(path[:-1], path[1:]):
@@ -355,11 +355,11 @@ def test_the_ompl_settings_are_bounded():
 def test_the_ompl_baseline_reaches_table3_in_physics_within_the_speed_limits():
     _needs_plan()
     from apf_mj.episode import run_episode
-    from apf_mj.planners import Planner, make_planner
+    from apf_mj.planners import Planner, Problem, make_planner
 
     sc = load_scenario("paper_gantry", {"planner.algorithm": "ompl"})
     scene = build_scene(sc)
-    p = make_planner(scene.model, sc.obstacles, sc.goal, sc.planner)
+    p = make_planner(Problem.from_scenario(sc, scene))
     assert isinstance(p, Planner)
     r, traj = run_episode(sc, scene=scene, record=True)
     assert r.outcome == "reached", r.reason

@@ -6,7 +6,7 @@ import pytest
 pytest.importorskip("ompl")
 
 from apf_mj.episode import run_episode  # noqa: E402
-from apf_mj.planners import make_planner  # noqa: E402
+from apf_mj.planners import Problem, make_planner  # noqa: E402
 from apf_mj.planners.guided import GuidedAPFPlanner, waypoints  # noqa: E402
 from apf_mj.scenario import load_scenario  # noqa: E402
 from apf_mj.scene import build_scene  # noqa: E402
@@ -37,7 +37,7 @@ def test_guided_planner_asks_once_and_is_deterministic():
     scene = build_scene(sc)
     qs = []
     for _ in range(2):
-        p = make_planner(scene.model, sc.obstacles, sc.goal, sc.planner)
+        p = make_planner(Problem.from_scenario(sc, scene))
         assert isinstance(p, GuidedAPFPlanner)
         p.reset(sc.start_configurations()[6])
         traj = []
@@ -86,7 +86,7 @@ def test_the_last_stretch_is_followed_directly_to_the_goal_configuration():
     and is reached on the way. A moved obstacle or goal hands the stretch back to the field."""
     sc = load_scenario("paper_table4", {"planner.algorithm": "apf-guided"})
     scene = build_scene(sc)
-    p = make_planner(scene.model, sc.obstacles, sc.goal, sc.planner)
+    p = make_planner(Problem.from_scenario(sc, scene))
     assert isinstance(p, GuidedAPFPlanner)
     p.reset(sc.start_configurations()[6])
     direct_steps, info = 0, None

@@ -11,6 +11,7 @@ from apf_mj.joint_limits import NULL_SPACE_DAMPING, joint_limit_torque, null_spa
 from apf_mj.kernels import joint_limits as kernel
 from apf_mj.kernels.layout import pack_joints
 from apf_mj.kinematics import Kinematics
+from apf_mj.planners import Problem
 from apf_mj.planners.apf import APFPlanner
 from apf_mj.robots import ROBOTS, UR5
 from apf_mj.robots.mjcf import robot_spec
@@ -53,7 +54,7 @@ def test_the_null_space_part_leaves_the_tcp_where_it_is(name):
     """J N z is lambda^2 (J J^T + lambda^2 I)^-1 J z: about 0 for a redundant arm; N z equals its
     kernel; for a 6-joint arm away from singularities N z is about 0 (no self-motion)."""
     robot = ROBOTS[name]
-    kin = Kinematics(robot_spec(robot).compile())
+    kin = Kinematics(robot_spec(robot).compile(), robot)
     lo, hi = np.array(robot.joint_ranges).T
     rng = np.random.default_rng(5)
     for _ in range(20):
@@ -88,7 +89,7 @@ def test_the_planner_keeps_off_a_limit_the_attraction_pulls_it_into():
     for k in (0.0, 0.01):
         sc = load_scenario("paper_sphere", {**overrides, "planner.k_joint_limit": k})
         scene = build_scene(sc)
-        p = APFPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
+        p = APFPlanner(Problem.from_scenario(sc, scene))
         p.reset(start)
         highest = -np.inf
         for _ in range(300):

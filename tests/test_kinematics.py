@@ -20,7 +20,7 @@ from .conftest import TABLE2_GOAL, TABLE2_START, TABLE3_GOAL, TABLE3_START
 
 @pytest.fixture(scope="module")
 def kin(gantry_scene):
-    return Kinematics(gantry_scene.model)
+    return Kinematics(gantry_scene.model, gantry_scene.scenario.robot_description)
 
 
 def _angle_diff(a, b):

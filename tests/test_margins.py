@@ -30,7 +30,7 @@ GANTRY = load_scenario("paper_gantry")
 
 @pytest.fixture(scope="module")
 def checkers():
-    kin = Kinematics(build_scene(GANTRY).model)
+    kin = Kinematics(build_scene(GANTRY).model, GANTRY.robot_description)
     made: dict[float, ValidityChecker] = {}
 
     def get(margin: float) -> ValidityChecker:
@@ -87,7 +87,7 @@ def test_a_goal_inside_the_transit_margin_is_reached_through_the_goal_zone(check
     from apf_mj.global_planning.oracle import goal_configurations
     from apf_mj.pose import Pose
 
-    kin = Kinematics(build_scene(GANTRY).model)
+    kin = Kinematics(build_scene(GANTRY).model, GANTRY.robot_description)
     rng = np.random.default_rng(11)
     two, five = checkers(0.02), checkers(0.005)
     start = np.array(GANTRY.start_configurations()[0])

@@ -18,9 +18,9 @@ from apf_mj.kinematics import Kinematics
 from apf_mj.motion import Motion, obstacle_at
 from apf_mj.obstacles import Box, Sphere
 from apf_mj.paths import slerp
+from apf_mj.planners import Problem
 from apf_mj.planners.apf import APFPlanner
 from apf_mj.planners.compiled import FastAPFPlanner
-from apf_mj.robots.mjcf import robot_spec
 from apf_mj.scenario import load_scenario, scenario_from_dict
 from apf_mj.scene import build_scene
 from apf_mj.servo import Servo
@@ -179,7 +179,7 @@ def test_a_moving_obstacle_is_a_mocap_body_whose_contacts_are_counted():
     data = mujoco.MjData(m)
     adr = [m.joint(j).qposadr[0] for j in sc.robot_description.joint_names]
     data.qpos[adr] = sc.start_configurations()[0]
-    kin = Kinematics(m)
+    kin = Kinematics(m, sc.robot_description)
     kin.update(sc.start_configurations()[0])
     counts = []
     for t in np.linspace(0.0, 5.0, 51):  # the sphere sweeps through the flange's capsules
@@ -228,7 +228,9 @@ def test_without_velocity_the_held_arm_does_not_dodge():
     unfaded repulsion)."""
     sc = _held(_through_the_flange(0.5)[1])
     scene = build_scene(sc)
-    planner = FastAPFPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
+    planner = FastAPFPlanner(
+        Problem(sc.robot_description, sc.obstacles, sc.goal, sc.planner, model=scene.model)
+    )
     motion = Motion(sc)
     q = np.array(sc.start_configurations()[0])
     planner.reset(q)
@@ -255,7 +257,7 @@ def test_lookahead_makes_an_approaching_obstacle_critical_earlier():
     counts = {}
     for v in (0.0, -0.5, 0.5):  # standing, coming down at 0.5 m/s, going away
         for impl in (FastAPFPlanner, APFPlanner):
-            p = impl(scene.model, (ball,), sc.goal, sc.planner)
+            p = impl(Problem(sc.robot_description, (ball,), sc.goal, sc.planner, model=scene.model))
             p.reset(q)
             p.set_obstacle(0, ball, (0.0, 0.0, v))
             counts[v, impl.__name__] = p.step().n_critical
@@ -269,8 +271,15 @@ def test_every_moving_step_equals_the_reference(name):
     sc = load_scenario(name)
     motion = Motion(sc)
     scene = build_scene(sc)
-    ref = APFPlanner(scene.model, motion.obstacles(0.0), motion.goal(0.0), sc.planner)
-    fast = FastAPFPlanner(scene.model, motion.obstacles(0.0), motion.goal(0.0), sc.planner)
+    problem = Problem(
+        sc.robot_description,
+        tuple(motion.obstacles(0.0)),
+        motion.goal(0.0),
+        sc.planner,
+        model=scene.model,
+    )
+    ref = APFPlanner(problem)
+    fast = FastAPFPlanner(problem)
     q0 = sc.start_configurations()[0]
     ref.reset(q0)
     fast.reset(q0)
@@ -419,18 +428,18 @@ def test_the_servo_estimates_a_velocity_from_consecutive_steps_calls():
     servo.set_obstacle(0, ball)
     servo.step()
     servo.set_obstacle(0, replace(ball, center=(0.45, 0.41, 0.1)))
-    f = servo._planner._fields[0]
+    f = servo.planner._fields[0]
     assert f["moving"] == 1 and f["vel"] == pytest.approx([0.0, 1.0, 0.0])
     servo.set_obstacle(0, ball.moved((0.45, 0.42, 0.1)))  # again in the same step
-    assert servo._planner._fields[0]["vel"] == pytest.approx([0.0, 2.0, 0.0])
+    assert servo.planner._fields[0]["vel"] == pytest.approx([0.0, 2.0, 0.0])
     servo.step()
     servo.step()  # a call skipped a step: no estimate
     servo.set_obstacle(0, replace(ball, center=(0.45, 0.5, 0.1)))
-    assert servo._planner._fields[0]["moving"] == 0
+    assert servo.planner._fields[0]["moving"] == 0
     servo.step()
     servo.reset(sc.start_configurations()[0])
     servo.set_obstacle(0, ball.moved((0.45, 0.6, 0.1)))  # no reference across a reset
-    assert servo._planner._fields[0]["moving"] == 0
+    assert servo.planner._fields[0]["moving"] == 0
 
 
 def test_mink_sees_a_moving_obstacle_where_it_is():
@@ -439,7 +448,9 @@ def test_mink_sees_a_moving_obstacle_where_it_is():
 
     sc = load_scenario("crossing_sphere", {"planner.algorithm": "mink"})
     scene = build_scene(sc)
-    p = MinkPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
+    p = MinkPlanner(
+        Problem(sc.robot_description, sc.obstacles, sc.goal, sc.planner, model=scene.model)
+    )
     p.reset(sc.start_configurations()[0])
     moved = replace(sc.obstacles[1], center=(0.3, 0.2, 0.55))
     p.set_obstacle(1, moved)
@@ -452,10 +463,9 @@ def test_mink_sees_a_moving_obstacle_where_it_is():
 def test_the_planner_kinematics_use_the_robots_own_model():
     """The servo plans on the robot's own model (no scene): the same as on the scene's."""
     sc = load_scenario("crossing_sphere")
-    a = FastAPFPlanner(
-        robot_spec(sc.robot_description).compile(), sc.obstacles, sc.goal, sc.planner
-    )
-    b = FastAPFPlanner(build_scene(sc).model, sc.obstacles, sc.goal, sc.planner)
+    problem = Problem(sc.robot_description, sc.obstacles, sc.goal, sc.planner)
+    a = FastAPFPlanner(problem)  # (no model: the robot's own)
+    b = FastAPFPlanner(replace(problem, model=build_scene(sc).model))
     q = sc.start_configurations()[0]
     a.reset(q)
     b.reset(q)

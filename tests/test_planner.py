@@ -9,6 +9,7 @@ import pytest
 from apf_mj.attraction import attraction
 from apf_mj.episode import run_episode
 from apf_mj.kinematics import Kinematics
+from apf_mj.planners import Problem
 from apf_mj.planners.apf import APFPlanner
 from apf_mj.scenario import load_scenario
 
@@ -16,7 +17,7 @@ from .conftest import TABLE3_GOAL
 
 
 def test_attractive_torque_is_zero_at_the_goal(gantry_scene):
-    kin = Kinematics(gantry_scene.model)
+    kin = Kinematics(gantry_scene.model, gantry_scene.scenario.robot_description)
     kin.update(TABLE3_GOAL)
     att = attraction(
         kin.flange_pos(),
@@ -43,7 +44,7 @@ def test_attractive_torque_is_zero_at_the_goal(gantry_scene):
 
 def test_attraction_descends_the_pose_error(gantry_scene):
     """A small step along T_att reduces both the position and the orientation error."""
-    kin = Kinematics(gantry_scene.model)
+    kin = Kinematics(gantry_scene.model, gantry_scene.scenario.robot_description)
     rng = np.random.default_rng(0)
     kin.update(TABLE3_GOAL)
     goal_p, goal_q = kin.flange_pos(), kin.flange_quat()
@@ -69,7 +70,7 @@ def test_attraction_descends_the_pose_error(gantry_scene):
 
 def test_planner_step_is_bounded_by_c_and_respects_joint_ranges(gantry_scene):
     sc = load_scenario("paper_gantry")
-    p = APFPlanner(gantry_scene.model, sc.obstacles, sc.goal, sc.planner)
+    p = APFPlanner(Problem.from_scenario(sc, gantry_scene))
     p.reset(sc.start_configurations()[0])
     q = p.q.copy()
     for _ in range(50):
@@ -145,7 +146,7 @@ def test_escape_triggers_on_a_local_minimum():
 def test_local_minimum_detector_ignores_steady_motion(gantry_scene):
     """Straight-line motion and geometric convergence are not local minima; oscillation is."""
     sc = load_scenario("paper_gantry")
-    p = APFPlanner(gantry_scene.model, sc.obstacles, sc.goal, replace(sc.planner))
+    p = APFPlanner(Problem.from_scenario(sc, gantry_scene, settings=replace(sc.planner)))
     for q in np.linspace(0, 1, 60)[:, None] * np.ones(6):
         p.detector.push(q)
     assert not p.detector.trapped()

@@ -69,7 +69,7 @@ def ur_robot(request) -> Robot:
 
 @pytest.fixture(scope="module")
 def kin(robot) -> Kinematics:
-    return Kinematics(robot_spec(robot).compile())
+    return Kinematics(robot_spec(robot).compile(), robot)
 
 
 def _plain_dh(q, table: DHTable) -> np.ndarray:
@@ -143,7 +143,7 @@ def test_capsule_offsets_sum_to_d4(ur_robot):
     """Shoulder - elbow + wrist offsets along the joint axes = d4: the capsules follow the real
     links while the kinematics is the DH table's; the chain of capsules has no gaps."""
     robot = ur_robot
-    kin = Kinematics(robot_spec(robot).compile())
+    kin = Kinematics(robot_spec(robot).compile(), robot)
     caps = {c.name: c for c in robot.capsules}
     shoulder = -caps["shoulder"].p1[1]
     forearm = caps["forearm"].p0[2]
@@ -199,10 +199,21 @@ def test_a_model_without_a_robot_is_refused():
         robot_of_model(spec.compile())
 
 
-def test_kinematics_finds_the_robot_of_a_scene():
-    scene = build_scene(load_scenario("ur3_sphere"))
-    assert Kinematics(scene.model).robot is UR3
+def test_kinematics_plans_for_the_robot_it_is_given():
+    """The caller names the robot (a Robot or a registry name); none is read from the model's
+    text, so a renamed copy of a registered robot works on the same model (issue 21)."""
+    sc = load_scenario("ur3_sphere")
+    scene = build_scene(sc)
+    assert Kinematics(scene.model, sc.robot_description).robot is UR3
     assert Kinematics(scene.model, "ur3").robot is UR3
+    mine = dataclasses.replace(UR3, name="my_ur3")
+    kin, ref = Kinematics(scene.model, mine), Kinematics(scene.model, UR3)
+    q = np.array(sc.start_configurations()[0])
+    kin.update(q)
+    ref.update(q)
+    assert kin.robot is mine and np.allclose(kin.tcp_pose(), ref.tcp_pose(), atol=1e-15)
+    with pytest.raises(TypeError, match="robot"):
+        Kinematics(scene.model, 3)  # type: ignore[arg-type]
 
 
 # ---- kinematics -----------------------------------------------------------------------------
@@ -478,7 +489,7 @@ def test_a_seven_joint_robot_runs_through_everything(monkeypatch, tmp_path):
     monkeypatch.setitem(ROBOTS, "seven", seven)
     m = robot_spec(seven).compile()
     assert m.nu == m.njnt == 7 and robot_of_model(m) is seven
-    kin = Kinematics(m)
+    kin = Kinematics(m, seven)
     rng = np.random.default_rng(3)
     for _ in range(10):
         q = rng.uniform(-2.8, 2.8, 7)

@@ -20,7 +20,7 @@ def test_scene_holds_start_without_warning_or_contact(path):
     scenario = load_scenario(path)
     scene = build_scene(scenario)
     m = scene.model
-    kin = Kinematics(m)
+    kin = Kinematics(m, scenario.robot_description)
     starts = scenario.start_configurations()
     if scenario.start.pose is not None:
         # IK expansions may include branches through the floor (reported as
@@ -52,7 +52,7 @@ def test_scene_holds_start_without_warning_or_contact(path):
 
 
 def _contacts_at(scene, q):
-    kin = Kinematics(scene.model)
+    kin = Kinematics(scene.model, scene.scenario.robot_description)
     d = mujoco.MjData(scene.model)
     d.qpos[kin.joint_qpos_adr] = q
     mujoco.mj_forward(scene.model, d)
@@ -97,7 +97,7 @@ def test_contact_sensor_agrees_with_analytic_clearance(
     found = _first_contact(scene, q0, joint, direction)
     assert found is not None, "the sweep never touched the obstacle"
     before, at, d = found
-    kin = Kinematics(scene.model)
+    kin = Kinematics(scene.model, scene.scenario.robot_description)
     obstacle = scene.scenario.obstacles[0]
     tol = getattr(obstacle, "chord_error", 0.0)
     tol = max(tol) if isinstance(tol, tuple) else tol

@@ -3,6 +3,8 @@ planner's repulsion between links."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pytest
@@ -10,6 +12,7 @@ import pytest
 from apf_mj.episode import run_episode
 from apf_mj.kernels.self_collision import segment_closest as kernel_segment_closest
 from apf_mj.kinematics import Kinematics
+from apf_mj.planners import Problem
 from apf_mj.planners.apf import APFPlanner
 from apf_mj.robots import ROBOTS, UR5
 from apf_mj.robots.mjcf import robot_spec
@@ -71,7 +74,7 @@ def test_pairs_are_non_adjacent_and_excluded_neighbours_never_touch(name):
     caps = robot.capsules
     for i, j in robot.self_collision_pairs:
         assert abs(caps[i].link - caps[j].link) >= 2
-    kin = Kinematics(robot_spec(robot).compile())
+    kin = Kinematics(robot_spec(robot).compile(), robot)
     names = [c.name for c in caps]
     excluded = [(names.index(a), names.index(b)) for a, b in robot.self_collision_exclude]
     pairs = SelfPairs(kin)
@@ -94,7 +97,7 @@ def test_a_folded_arm_is_a_self_collision_in_mujoco_and_in_the_planner():
     sc = load_scenario("paper_experiment3")
     scene = build_scene(sc)
     m, d = scene.model, mujoco.MjData(scene.model)
-    kin = Kinematics(m)
+    kin = Kinematics(m, sc.robot_description)
     d.qpos[kin.joint_qpos_adr] = FOLDED_UR5
     mujoco.mj_forward(m, d)
     assert scene.self_contacts(d) > 0
@@ -142,12 +145,15 @@ def test_the_self_repulsion_pushes_the_links_apart():
     }
     sc = load_scenario("paper_sphere", overrides)
     scene = build_scene(sc)
-    p = APFPlanner(scene.model, (), sc.goal, sc.planner)
+    problem = Problem(sc.robot_description, (), sc.goal, sc.planner, model=scene.model)
+    p = APFPlanner(problem)
     off = APFPlanner(
-        scene.model,
-        (),
-        sc.goal,
-        load_scenario("paper_sphere", {**overrides, "planner.self_collision": False}).planner,
+        replace(
+            problem,
+            settings=load_scenario(
+                "paper_sphere", {**overrides, "planner.self_collision": False}
+            ).planner,
+        )
     )
     lo, hi = _ranges(UR5)
     rng = np.random.default_rng(11)
@@ -197,7 +203,7 @@ def test_a_folded_iiwa_with_a_tool_is_noticed():
     mujoco.mj_forward(m, d)
     names = {(m.geom(c.geom1).name, m.geom(c.geom2).name) for c in d.contact[: d.ncon]}
     assert ("link1", "tool") in names or ("tool", "link1") in names
-    kin = Kinematics(m)
+    kin = Kinematics(m, robot)
     kin.update(q)
     assert SelfPairs(kin).clearance() < -0.02
     doc = {

@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 
 from apf_mj.episode import run_episode
+from apf_mj.planners import Problem
 from apf_mj.planners.compiled import FastAPFPlanner
 from apf_mj.pose import Pose
-from apf_mj.robots.mjcf import robot_spec
+from apf_mj.robots import UR5
 from apf_mj.scenario import load_scenario
 from apf_mj.servo import Servo
+from apf_mj.settings import PlannerSettings
 
 
 @pytest.mark.parametrize("name", ["paper_sphere", "paper_gantry_tool", "iiwa7_gantry"])
@@ -43,7 +45,7 @@ def test_a_moved_goal_and_obstacle_plan_as_a_planner_built_with_them():
     servo.set_goal(goal)
     servo.set_obstacle(0, ball)
     q = servo.q
-    fresh = FastAPFPlanner(robot_spec(sc.robot_description).compile(), (ball,), goal, sc.planner)
+    fresh = FastAPFPlanner(Problem(sc.robot_description, (ball,), goal, sc.planner))
     fresh.reset(q)
     info = fresh.step()
     got = servo.step()
@@ -69,3 +71,68 @@ def test_closed_loop_steps_start_from_the_measured_joints():
         servo.set_obstacle(0, Box(center=(0.5, 0.0, 0.2), size=(0.1, 0.1, 0.1)))
     with pytest.raises(IndexError):
         servo.set_obstacle(3, sc.obstacles[0])
+
+
+# ---- the planner the settings name (issue 21) -------------------------------------------------
+def test_a_robot_that_is_no_registered_one_plans():
+    """The robot is given, not recovered from the model's MJCF text: a renamed UR5 steps, and
+    plans as the UR5 does."""
+    mine = replace(UR5, name="my_ur5")
+    goal = Pose.from_matrix(UR5.tcp_pose(UR5.home_q))
+    goal = Pose(position=np.asarray(goal.position) + (0.05, 0.0, -0.05), quat=goal.quat)
+    servo, ref = Servo(mine, goal=goal), Servo("ur5", goal=goal)
+    assert servo.robot.name == "my_ur5" and servo.planner.robot is mine
+    for _ in range(20):
+        got = servo.step()
+        assert np.abs(got - ref.step()).max() == 0.0
+    assert np.abs(got - UR5.home_q).max() > 0.01
+
+
+def test_mink_steps_in_the_servo():
+    pytest.importorskip("mink")
+    from apf_mj.planners.mink import MinkPlanner
+
+    sc = load_scenario("paper_sphere")
+    servo = Servo("ur5", sc.obstacles, PlannerSettings(algorithm="mink"), goal=sc.goal)
+    assert isinstance(servo.planner, MinkPlanner)
+    q = np.array(sc.start_configurations()[0])
+    servo.reset(q)
+    target = servo.step()
+    assert 0 < np.abs(target - q).max() <= PlannerSettings().step_size + 1e-9
+    # a moved obstacle (its velocity ignored: mink takes positions, as in an episode) and a
+    # measured configuration the next solve starts from
+    moved = replace(sc.obstacles[0], center=(0.4, 0.35, 0.25))
+    servo.set_obstacle(0, moved, velocity=(0.0, 0.1, 0.0))
+    assert servo.obstacles[0] == moved
+    body = servo.planner.configuration.model.body("obstacle_0").id
+    assert servo.planner.configuration.data.xpos[body] == pytest.approx(moved.center)
+    measured = target + 0.01
+    target = servo.step(measured)
+    assert 0 < np.abs(target - measured).max() <= PlannerSettings().step_size + 1e-9
+
+
+def test_the_reference_implementation_gives_the_fast_ones_targets():
+    from apf_mj.planners.apf import APFPlanner
+
+    sc = load_scenario("paper_sphere")
+    reference = replace(sc.planner, implementation="reference")
+    ref = Servo(sc.robot, sc.obstacles, reference, goal=sc.goal)
+    fast = Servo(sc.robot, sc.obstacles, sc.planner, goal=sc.goal)
+    assert type(ref.planner) is APFPlanner and type(fast.planner) is FastAPFPlanner
+    q0 = sc.start_configurations()[0]
+    ref.reset(q0)
+    fast.reset(q0)
+    for _ in range(40):
+        assert np.abs(ref.step() - fast.step()).max() < 1e-9
+    q = fast.q + 0.02
+    assert np.abs(ref.step(q) - fast.step(q)).max() < 1e-9
+
+
+def test_apf_khatib_in_the_servo_is_the_episodes():
+    sc = load_scenario("paper_sphere", {"planner.algorithm": "apf-khatib"})
+    servo = Servo(sc.robot, sc.obstacles, sc.planner, goal=sc.goal)
+    assert servo.planner.settings.repulsion_profile == "firas"
+    _, traj = run_episode(sc, mode="kinematic", record=True)
+    servo.reset(sc.start_configurations()[0])
+    for want in traj.arrays()["target"][1:30]:
+        assert np.abs(servo.step() - want).max() < 1e-12

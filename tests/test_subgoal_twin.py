@@ -8,7 +8,7 @@ import pytest
 
 from apf_mj.episode import run_episode
 from apf_mj.errors import ApfMjValueError
-from apf_mj.planners import make_planner
+from apf_mj.planners import Problem, make_planner
 from apf_mj.planners.apf import APFPlanner
 from apf_mj.planners.compiled import FastAPFPlanner
 from apf_mj.planners.guided import GuidedAPFPlanner, waypoints
@@ -80,8 +80,9 @@ def _drive(name, start, source, overrides=None, velocity=None):
     happened."""
     sc = load_scenario(name, overrides or {})
     scene = build_scene(sc)
-    ref = APFPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
-    fast = FastAPFPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
+    problem = Problem(sc.robot_description, sc.obstacles, sc.goal, sc.planner, model=scene.model)
+    ref = APFPlanner(problem)
+    fast = FastAPFPlanner(problem)
     q0 = np.asarray(sc.start_configurations()[start], dtype=float)
     ref.reset(q0)
     fast.reset(q0)
@@ -186,7 +187,7 @@ def test_subgoal_mode_state(planner_class):
     reset leaves subgoal mode; set_subgoal(None) is the Cartesian step again."""
     sc = load_scenario("paper_table4")
     scene = build_scene(sc)
-    p = planner_class(scene.model, sc.obstacles, sc.goal, sc.planner)
+    p = planner_class(Problem.from_scenario(sc, scene))
     q0 = np.asarray(sc.start_configurations()[0], dtype=float)
     p.reset(q0)
     cartesian = p.step().q
@@ -207,14 +208,15 @@ def test_subgoal_mode_state(planner_class):
 def test_reference_subgoal_is_checked_and_copied():
     sc = load_scenario("paper_table4")
     scene = build_scene(sc)
-    p = APFPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
+    problem = Problem(sc.robot_description, sc.obstacles, sc.goal, sc.planner, model=scene.model)
+    p = APFPlanner(problem)
     for bad in ([0.0] * 5, [np.nan] * 6, "abc"):
         with pytest.raises((ApfMjValueError, TypeError)):
             p.set_subgoal(bad)
     q_w = np.zeros(6)
     p.set_subgoal(q_w)
     q_w[:] = 1.0  # the planner keeps its own copy
-    fast = FastAPFPlanner(scene.model, sc.obstacles, sc.goal, sc.planner)
+    fast = FastAPFPlanner(problem)
     fast.set_subgoal(np.zeros(6))
     assert np.abs(p.step().q - fast.step().q).max() < 1e-12
 
@@ -229,7 +231,7 @@ def test_guided_episode_is_the_same_on_numpy(start):
         sc = load_scenario(
             "paper_table4", {"planner.algorithm": "apf-guided", "planner.implementation": impl}
         )
-        p = make_planner(build_scene(sc).model, sc.obstacles, sc.goal, sc.planner)
+        p = make_planner(Problem.from_scenario(sc, build_scene(sc)))
         assert isinstance(p, GuidedAPFPlanner)
         assert isinstance(p.apf, APFPlanner if impl == "reference" else FastAPFPlanner)
         rows.append(run_episode(sc, start_index=start, mode="kinematic", record=True))

@@ -28,7 +28,7 @@ def test_the_tcp_is_the_tool_tip_and_its_jacobian_is_the_tips():
     robot = UR5.with_tool(TOOL)
     m = robot_spec(robot).compile()
     assert robot_of_model(m) == robot
-    kin = Kinematics(m)
+    kin = Kinematics(m, robot)
     rng = np.random.default_rng(1)
     for _ in range(5):
         q = rng.uniform(-np.pi, np.pi, 6)
@@ -105,7 +105,7 @@ def test_an_unmodelled_tool_would_touch_the_gantry():
     assert r.contacts == 0
     scene = build_scene(tool_sc)
     m, d = scene.model, mujoco.MjData(scene.model)
-    kin = Kinematics(m)
+    kin = Kinematics(m, tool_sc.robot_description)
     hits = 0
     for q in traj.q:
         d.qpos[kin.joint_qpos_adr] = q

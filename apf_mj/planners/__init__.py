@@ -1,4 +1,5 @@
-"""The planners, behind one interface (:class:`Planner`), chosen by ``planner.algorithm``:
+"""The planners, behind one interface (:class:`Planner`), chosen by ``planner.algorithm`` in the
+registry (:mod:`.registry`) and built by :func:`make_planner` from an explicit :class:`Problem`:
 
 * ``"apf"``: the paper's planner; ``planner.implementation`` picks :mod:`.compiled` ("fast",
   numba, the default) or :mod:`.apf` ("reference", numpy: the readable one);
@@ -13,60 +14,67 @@ All share :class:`StepInfo` and the local-minimum detector (:mod:`apf_mj.local_m
 
 from __future__ import annotations
 
-from dataclasses import replace
+import importlib
+from typing import Any
 
-import mujoco
-
-from ..settings import PlannerSettings, SimulationSettings
+from ..errors import ApfMjValueError
+from ..settings import SimulationSettings
 from .base import Planner, PlannerField, StepInfo, field_table
+from .problem import Problem
+from .registry import ALGORITHMS, PLANNERS
 
-__all__ = ["ALGORITHMS", "Planner", "PlannerField", "StepInfo", "field_table", "make_planner"]
+__all__ = [
+    "ALGORITHMS",
+    "PLANNERS",
+    "Planner",
+    "PlannerField",
+    "Problem",
+    "StepInfo",
+    "field_table",
+    "make_planner",
+]
 
-ALGORITHMS = ("apf", "apf-khatib", "mink", "ompl", "apf-guided")
+
+def make_planner(problem: Problem | Any, *legacy: Any, **legacy_kw: Any) -> Planner:
+    """The planner ``problem.settings.algorithm`` names in the registry
+    (:data:`~apf_mj.planners.registry.PLANNERS`: "module:attribute", imported now), built from
+    ``problem``.
+
+    Raises:
+        ApfMjValueError: the algorithm is not in the registry.
+    """
+    if not isinstance(problem, Problem):
+        problem = _legacy_problem(problem, *legacy, **legacy_kw)
+    elif legacy or legacy_kw:
+        raise TypeError("make_planner(problem) takes the Problem only")
+    algorithm = problem.settings.algorithm
+    entry = PLANNERS.get(algorithm)
+    if entry is None:
+        raise ApfMjValueError(
+            f"planner.algorithm: expected one of {list(PLANNERS)}, got {algorithm!r}"
+        )
+    module, _, attr = entry.partition(":")
+    factory = getattr(importlib.import_module(module), attr)
+    return factory(problem)
 
 
-def make_planner(
-    model: mujoco.MjModel,
+# legacy form: removed when the engine switches (issue 21)
+def _legacy_problem(
+    model,
     obstacles,
     goal,
-    settings: PlannerSettings,
+    settings,
     control_period: float = SimulationSettings.control_period,
-) -> Planner:
-    """The planner ``settings`` asks for, on the compiled scene ``model`` (whose robot it
-    plans for), toward the flange pose ``goal`` among ``obstacles``. ``control_period`` [s] is
-    the time one step stands for (only the ompl baseline, which follows a timed path, needs it)."""
-    algorithm = settings.algorithm
-    if algorithm == "apf-guided":
-        from .guided import GuidedAPFPlanner
+) -> Problem:
+    """``make_planner(model, obstacles, goal, settings, control_period)``: the robot the model
+    names (:func:`apf_mj.robots.mjcf.robot_of_model`)."""
+    from ..robots.mjcf import robot_of_model
 
-        return GuidedAPFPlanner(model, obstacles, goal, settings)
-    if algorithm == "ompl":
-        from .ompl_baseline import OmplPlanner
-
-        return OmplPlanner(model, obstacles, goal, settings, control_period)
-    if algorithm == "mink":
-        from .mink import MinkPlanner
-
-        return MinkPlanner(model, obstacles, goal, settings)
-    if algorithm == "apf-khatib":
-        # Classic APF (Khatib 1985): FIRAS repulsion on the same critical points, no Eq. (15)
-        # weights, no escape, no goal fade; the same attraction and normalised step.
-        settings = replace(
-            settings,
-            repulsion_profile="firas",
-            paper_weights=False,
-            escape=False,
-            repulsion_fade_distance=0.0,
-            gantry_field="radial",
-        )
-    elif algorithm != "apf":
-        raise ValueError(f"algorithm: expected one of {list(ALGORITHMS)}, got {algorithm!r}")
-    from .. import kernels
-
-    if settings.implementation == "fast" and kernels.available():
-        from .compiled import FastAPFPlanner
-
-        return FastAPFPlanner(model, obstacles, goal, settings)
-    from .apf import APFPlanner
-
-    return APFPlanner(model, obstacles, goal, settings)
+    return Problem(
+        robot=robot_of_model(model),
+        obstacles=tuple(obstacles),
+        goal=goal,
+        settings=settings,
+        control_period=control_period,
+        model=model,
+    )

@@ -72,7 +72,6 @@ Choices where the paper is silent or does not work as printed (also in the READM
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
 from ..attraction import attraction
@@ -80,12 +79,11 @@ from ..checks import check_vector
 from ..clearance import CapsuleSamples
 from ..fields import MIN_CLEARANCE
 from ..joint_limits import joint_limit_torque, null_space_project
-from ..kinematics import Kinematics
 from ..local_minimum import LocalMinimumDetector
 from ..rotations import quat_angle
 from ..self_collision import SelfPairs
-from ..settings import PlannerSettings
 from .base import StepInfo, field_table
+from .problem import Problem
 
 __all__ = ["APFPlanner"]
 
@@ -93,20 +91,20 @@ _TIE = 1e-9  # [m] samples this close to a link's nearest one count as tied
 
 
 class APFPlanner:
-    """The APF planner on a compiled scene.
+    """The APF planner of a :class:`~apf_mj.planners.problem.Problem`.
 
     Args:
-        model: compiled model containing a robot built by :func:`apf_mj.robots.mjcf.robot_spec` (and
-            whatever else); the robot's description comes from the model
-            (:class:`~apf_mj.kinematics.Kinematics`).
-        obstacles: the scenario's obstacles.
-        goal: the flange goal pose.
-        settings: planner settings.
+        problem: the robot, its obstacles, the TCP goal pose and the planner settings; the
+            kinematics run on :meth:`~apf_mj.planners.problem.Problem.robot_model` (the scene's
+            model, or the robot's own).
     """
 
-    def __init__(self, model: mujoco.MjModel, obstacles, goal, settings: PlannerSettings):
+    def __init__(self, problem: Problem):
+        settings = problem.settings
+        obstacles, goal = problem.obstacles, problem.goal
         self.settings = settings
-        self.kin = Kinematics(model)
+        self.kin = problem.kinematics()
+        model = self.kin.model
         self.robot = self.kin.robot
         n = self.robot.njoints
         table = field_table(obstacles, settings, n)

@@ -11,7 +11,6 @@ every state of the reference's trajectories, for every robot and setting.
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
 from ..clearance import CapsuleSamples
@@ -24,10 +23,9 @@ from ..kernels.layout import (
     pack_self_pairs,
 )
 from ..kernels.step import apf_step
-from ..kinematics import Kinematics
 from ..local_minimum import LocalMinimumDetector
-from ..settings import PlannerSettings
 from .base import StepInfo, check_obstacle_update, field_table
+from .problem import Problem
 
 __all__ = ["FastAPFPlanner"]
 
@@ -41,9 +39,11 @@ class FastAPFPlanner:
     for later processes).
     """
 
-    def __init__(self, model: mujoco.MjModel, obstacles, goal, settings: PlannerSettings):
+    def __init__(self, problem: Problem):
+        settings, obstacles, goal = problem.settings, problem.obstacles, problem.goal
         self.settings = settings
-        kin = Kinematics(model)
+        kin = problem.kinematics()
+        model = kin.model
         self.robot = kin.robot
         n = self.robot.njoints
         samples = CapsuleSamples(kin, settings.sample_spacing)

@@ -41,7 +41,6 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import replace
 
-import mujoco
 import numpy as np
 
 from ..global_planning.oracle import (
@@ -52,12 +51,12 @@ from ..global_planning.oracle import (
     solve_ladder,
 )
 from ..global_planning.validity import ValidityChecker
-from ..kinematics import Kinematics
 from ..rotations import quat_angle
-from ..settings import PlannerSettings
 from .apf import APFPlanner
 from .base import StepInfo
 from .compiled import FastAPFPlanner
+from .factories import apf
+from .problem import Problem
 
 __all__ = ["GuidedAPFPlanner", "waypoints"]
 
@@ -96,18 +95,15 @@ class GuidedAPFPlanner:
         last_answer: the oracle's last :class:`~apf_mj.global_planning.oracle.Feasibility`.
     """
 
-    def __init__(self, model: mujoco.MjModel, obstacles, goal, settings: PlannerSettings):
+    def __init__(self, problem: Problem):
+        settings, obstacles, goal = problem.settings, problem.obstacles, problem.goal
         self.settings = settings
-        # the APF layer in the implementation asked for, as make_planner picks it for "apf"
-        from .. import kernels
-
-        apf_settings = replace(settings, algorithm="apf")
-        self.apf: APFPlanner | FastAPFPlanner
-        if settings.implementation == "fast" and kernels.available():
-            self.apf = FastAPFPlanner(model, obstacles, goal, apf_settings)
-        else:  # "reference": the numpy twin (tests/test_subgoal_twin.py)
-            self.apf = APFPlanner(model, obstacles, goal, apf_settings)
-        kin = Kinematics(model)
+        # the APF layer in the implementation asked for, as the registry's "apf" builds it
+        # ("reference": the numpy twin, tests/test_subgoal_twin.py)
+        self.apf: APFPlanner | FastAPFPlanner = apf(
+            replace(problem, settings=replace(settings, algorithm="apf"))
+        )
+        kin = problem.kinematics()
         self._kin = kin
         self._stale = False
         self.robot = kin.robot

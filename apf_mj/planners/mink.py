@@ -17,7 +17,6 @@ mink has none); the episode ends as ``local_minimum`` then.
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
 from ..errors import ApfMjError
@@ -25,22 +24,31 @@ from ..kinematics import Kinematics
 from ..local_minimum import LocalMinimumDetector
 from ..rotations import quat_angle
 from .base import StepInfo
+from .problem import Problem
 
 __all__ = ["MinkPlanner"]
 
 
 class MinkPlanner:
-    """mink's differential IK as a planner with the APF planner's interface."""
+    """mink's differential IK as a planner with the APF planner's interface.
 
-    def __init__(self, model: mujoco.MjModel, obstacles, goal, settings):
+    Args:
+        problem: the robot, obstacles, goal and settings; mink's collision constraints need the
+            obstacles as MuJoCo geoms: :meth:`~apf_mj.planners.problem.Problem.scene_model`
+            (the scene's model, or one composed of the robot, the obstacles and a floor).
+    """
+
+    def __init__(self, problem: Problem):
         try:
             import mink
         except ImportError:
             raise ApfMjError(
                 "the mink baseline needs mink and daqp: pip install mink daqp"
             ) from None
+        settings, goal = problem.settings, problem.goal
+        model = problem.scene_model()
         self.settings = settings
-        self.kin = Kinematics(model)
+        self.kin = Kinematics(model, problem.robot)
         n = self.kin.njoints
         self.configuration = mink.Configuration(model)
         self.task = mink.FrameTask(
@@ -79,6 +87,20 @@ class MinkPlanner:
         self.q_max = model.jnt_range[jnt, 1].copy()
         self.reset(np.zeros(n))
 
+    @property
+    def q(self) -> np.ndarray:
+        """The planner's joint configuration [rad]."""
+        return self._q
+
+    @q.setter
+    def q(self, value) -> None:
+        """Set from outside (a servo's measured joints): mink's configuration moves there too,
+        so that its next solve starts from it."""
+        self._q = np.asarray(value, dtype=float).copy()
+        q = self.configuration.q.copy()
+        q[self._adr] = self._q
+        self.configuration.update(q)
+
     def set_goal(self, goal) -> None:
         """Track ``goal`` (a TCP :class:`~apf_mj.pose.Pose`) from the next step on."""
         self.task.set_target(
@@ -109,10 +131,7 @@ class MinkPlanner:
         self._dynamic = True  # from now on it solves at the goal too: it may have to dodge
 
     def reset(self, q0) -> None:
-        self.q = np.clip(np.asarray(q0, dtype=float), self.q_min, self.q_max)
-        q = self.configuration.q.copy()
-        q[self._adr] = self.q
-        self.configuration.update(q)
+        self.q = np.clip(np.asarray(q0, dtype=float), self.q_min, self.q_max)  # (and mink's)
         self.detector = LocalMinimumDetector(
             self.settings.minimum_horizon, self.kin.njoints, self.settings.minimum_threshold
         )
@@ -137,7 +156,7 @@ class MinkPlanner:
                     self.configuration, [self.task], 1.0, "daqp", damping=1e-3, limits=self.limits
                 )
                 self.configuration.integrate_inplace(v, 1.0)
-                self.q = np.clip(self.configuration.q[self._adr], self.q_min, self.q_max)
+                self._q = np.clip(self.configuration.q[self._adr], self.q_min, self.q_max)
             if not reached:  # holding the goal is no local minimum
                 self.detector.push(self.q)
             self.steps += 1

@@ -18,12 +18,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
-from ..kinematics import Kinematics
 from ..rotations import quat_angle
 from .base import StepInfo
+from .problem import Problem
 
 if TYPE_CHECKING:  # imported lazily at run time (OMPL and Ruckig are optional)
     from ..global_planning.oracle import Feasibility
@@ -33,20 +32,26 @@ __all__ = ["OmplPlanner"]
 
 
 class OmplPlanner:
-    """The oracle's path, time-parameterised, as a planner with the APF planner's interface."""
+    """The oracle's path, time-parameterised, as a planner with the APF planner's interface.
 
-    def __init__(self, model: mujoco.MjModel, obstacles, goal, settings, control_period: float):
+    Args:
+        problem: the robot, obstacles, goal, settings and the control period (one step of the
+            timed path); the checks are analytic, on the robot's kinematics.
+    """
+
+    def __init__(self, problem: Problem):
         from ..global_planning.oracle import require_ompl
         from ..global_planning.trajectory import require_ruckig
         from ..global_planning.validity import ValidityChecker
 
         require_ompl()
         require_ruckig()
+        settings, goal = problem.settings, problem.goal
         self.settings = settings
         self.goal = goal
-        self.obstacles = tuple(obstacles)
-        self.control_period = float(control_period)
-        self.kin = Kinematics(model)
+        self.obstacles = tuple(problem.obstacles)
+        self.control_period = float(problem.control_period)
+        self.kin = problem.kinematics()
         self._checkers: dict[float, ValidityChecker] = {}
         self.checker = self._checker(settings.ompl_margin)
         self.goal_pos = np.asarray(goal.position, dtype=float)

@@ -109,7 +109,8 @@ class Problem:
 
     def scene_model(self) -> mujoco.MjModel:
         """A compiled model with the robot and the obstacles as ``obstacle_0``.. (contype 2) and
-        a floor: :attr:`model`, else composed from the robot's spec and the obstacles."""
+        a floor: :attr:`model`, else composed from the robot's spec and the obstacles (each a
+        mocap body, so that a planner's copy of it can move them)."""
         if self.model is not None:
             return self.model
         from ..robots.mjcf import robot_spec
@@ -124,6 +125,7 @@ class Problem:
         )
         for i, obstacle in enumerate(self.obstacles):
             obstacle.add_to_spec(spec, f"obstacle_{i}")
+            spec.body(f"obstacle_{i}").mocap = True  # any may move (set_obstacle: mink)
         model = spec.compile()
         object.__setattr__(self, "model", model)  # composed once per problem
         return model
