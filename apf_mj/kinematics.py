@@ -36,12 +36,8 @@ class Kinematics:
         robot: the robot description; ``robot.njoints`` is n below.
     """
 
-    def __init__(self, model: mujoco.MjModel, robot: Robot | str | None = None):
-        if robot is None:  # legacy form: removed when the engine switches (issue 21)
-            from .robots.mjcf import robot_of_model
-
-            robot = robot_of_model(model)
-        elif isinstance(robot, str):
+    def __init__(self, model: mujoco.MjModel, robot: Robot | str):
+        if isinstance(robot, str):
             robot = get_robot(robot)
         elif not isinstance(robot, Robot):
             raise ApfMjTypeError(

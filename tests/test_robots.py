@@ -214,6 +214,8 @@ def test_kinematics_plans_for_the_robot_it_is_given():
     assert kin.robot is mine and np.allclose(kin.tcp_pose(), ref.tcp_pose(), atol=1e-15)
     with pytest.raises(TypeError, match="robot"):
         Kinematics(scene.model, 3)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="robot"):
+        Kinematics(scene.model)  # type: ignore[call-arg]
 
 
 # ---- kinematics -----------------------------------------------------------------------------
