@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import ApfMjError
 from ..outputs import check_output, open_read, resolve_folder, write_atomic
-from .results import CSV_NAME, LOCK_NAME, META_NAME, REJECTED_NAME, _line, read_folder
+from .results import ALL_OUTCOMES, CSV_NAME, LOCK_NAME, META_NAME, REJECTED_NAME, _line, read_folder
 from .rows import column_types
 
 __all__ = ["SORTED_NAME", "export_sorted", "read_episodes", "sorted_rows"]
@@ -41,8 +41,6 @@ def _write_sorted(folder: Path, write) -> dict:
     """Index ``folder``'s rows (:func:`~.results.read_folder`) and hand ``write`` the header
     and the lines of the valid rows of complete tasks in (episode, variant, start_index)
     order, a chunk at a time (bounded memory); what was read."""
-    from ..report import ALL_OUTCOMES
-
     ix, _ = read_folder(folder, outcomes=ALL_OUTCOMES)
     csv_path = folder / CSV_NAME
     assert ix.header is not None  # read_folder refuses a file without one

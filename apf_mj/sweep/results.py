@@ -52,10 +52,12 @@ from typing import Any
 
 import numpy as np
 
+from ..episode import OUTCOMES
 from ..errors import ApfMjError, ApfMjTypeError
 from ..outputs import check_output, open_append, open_read, resolve_folder, write_atomic
 
 __all__ = [
+    "ALL_OUTCOMES",
     "FORMAT",
     "KEY_COLUMNS",
     "Index",
@@ -79,6 +81,9 @@ CSV_NAME = "episodes.csv"
 META_NAME = "sweep.json"
 LOCK_NAME = ".lock"
 REJECTED_NAME = "rejected.txt"
+#: The values of a row's ``outcome``: an episode's (:data:`apf_mj.episode.OUTCOMES`), or
+#: ``error`` (the episode raised, or its worker died).
+ALL_OUTCOMES = (*OUTCOMES, "error")
 _FSYNC_PERIOD = 2.0  # [s] between fsyncs of the appended rows (a kill loses none either way)
 
 
@@ -291,6 +296,7 @@ class _Checker:
             if c not in KEY_COLUMNS and (t := column_type(c)) in ("int", "float", "bool")
         ]
 
+    # complexity 14: one check per way a line can be bad, in the order the reasons name them
     def __call__(self, cells: list[str]):
         """(why, (episode, variant, start_index, task_rows)); why is None for a valid row."""
         if len(cells) != self.width:
@@ -339,6 +345,7 @@ def _header(raw: bytes) -> tuple[list[str] | None, str]:
 _FIELDS = ("line", "offset", "length", "e", "v", "s", "k")
 
 
+# complexity 19 (mccabe 21): one pass over the file, the torn tail and the line checks inline
 def index(
     path: str | Path,
     columns: list[str] | None = None,
@@ -714,6 +721,7 @@ class ResultsFolder:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    # complexity 14 (mccabe; ruff 12): one refusal per unsafe or mismatched file, in check order
     def _open(self) -> None:
         f = resolve_folder(self.folder)
         try:

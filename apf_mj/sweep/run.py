@@ -15,10 +15,11 @@ from ..errors import ApfMjError
 from .backends import Done, process_backend, ray_backend, serial_backend
 from .file import Sweep, load_sweep
 from .problems import problem
-from .results import CSV_NAME, FORMAT, ResultsFolder
+from .results import ALL_OUTCOMES, CSV_NAME, FORMAT, ResultsFolder
 from .rows import PROVENANCE_COLUMNS, WORKER_DIED, columns, sweep_cells
+from .sets import is_sweep_set, part_folder, record_set, sum_runs
 
-__all__ = ["SweepTerminated", "replay", "run_sweep"]
+__all__ = ["SweepTerminated", "replay", "run_sweep", "run_sweep_set"]
 
 log = logging.getLogger("apf_mj")
 
@@ -32,6 +33,7 @@ def _terminate(signum, frame):
     raise SweepTerminated(f"stopped by signal {signum}")
 
 
+# complexity 15: the set dispatch, the resume and the worker count; options, backends are helpers
 def run_sweep(
     path: str | Path,
     out: str | Path,
@@ -60,8 +62,6 @@ def run_sweep(
     another apf-mj than this process, and on a folder that holds another sweep, is locked by
     another sweep, or cannot be written; SweepTerminated on SIGTERM.
     """
-    from .sets import is_sweep_set, run_sweep_set
-
     if is_sweep_set(path):  # several sweeps, one folder each (apf_mj.sweep.sets)
         return run_sweep_set(
             path,
@@ -81,16 +81,7 @@ def run_sweep(
     assert sweep.path is not None  # load_sweep records the file's path
     spath = str(Path(sweep.path).resolve())
     n = sweep.episodes if episodes is None else episodes
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ApfMjError(f"--episodes: expected a whole number >= 1, got {n!r}")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
-        raise ApfMjError(f"--workers: expected a whole number >= 1, got {workers!r}")
-    if workers is not None and workers < 1:
-        raise ApfMjError(f"--workers: expected a whole number >= 1, got {workers}")
-    if backend not in ("process", "ray"):
-        raise ApfMjError(f"--backend: expected 'process' or 'ray', got {backend!r}")
-    if ray_ship_package and backend != "ray":
-        raise ApfMjError("--ray-ship-package: only with --backend ray")
+    _check_options(n, workers, backend, ray_ship_package)
     try:
         cols = columns(sweep)
     except (ValueError, ApfMjError) as exc:  # a sweep file that passed load_sweep but cannot draw
@@ -99,8 +90,6 @@ def run_sweep(
     nv = len(labels)
     cells = [sweep_cells(sweep, v) for v in range(nv)]  # every row of variant v has these
     definition = {"format": FORMAT, **sweep.definition(), "columns": cols}
-    from ..report import ALL_OUTCOMES
-
     retry = frozenset({""} if retry_errors else {WORKER_DIED})
     main_thread = hasattr(signal, "SIGTERM") and _is_main_thread()
     previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
@@ -142,19 +131,9 @@ def run_sweep(
             if backend == "ray" and address and requested is None and todo > 0:
                 workers = None  # the cluster's CPUs (ray_backend), not this machine's
             bar = _bar(todo, progress)
-            stream: Iterator[Done]
-            if backend == "ray" and todo == 0:
-                stream = iter(())  # nothing to run: no cluster to reach
-            elif backend == "ray":
-                stream = ray_backend(
-                    sweep, tasks, workers, address, ship_package=ray_ship_package, stats=ray_info
-                )
-            else:
-                assert workers is not None  # None only for Ray (above)
-                if workers > 1:
-                    stream = process_backend(sweep, tasks, workers)
-                else:
-                    stream = serial_backend(sweep, tasks)
+            stream = _stream(
+                sweep, tasks, workers, backend, address, todo, ray_ship_package, ray_info
+            )
             try:
                 for _t, rows in stream:
                     rf.append([{**r, **cells[int(r["variant"])]} for r in rows])
@@ -187,6 +166,45 @@ def run_sweep(
     if backend == "ray":
         info["ray"] = ray_info
     return info
+
+
+def run_sweep_set(path, out, **kw) -> dict:
+    """Run (or resume) every part of the sweep set ``path`` into ``out/<part name>``
+    (:mod:`apf_mj.sweep.sets`); the summed figures of :func:`run_sweep` (``csv``: the parts'
+    files). ``kw``: :func:`run_sweep`'s options, for every part."""
+    out, parts = record_set(path, out)
+    infos = [run_sweep(part["path"], part_folder(out, part["name"]), **kw) for part in parts]
+    return sum_runs(infos)
+
+
+def _check_options(n, workers, backend: str, ray_ship_package: bool) -> None:
+    """Refuse bad options of :func:`run_sweep` (ApfMjError, naming the option)."""
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ApfMjError(f"--episodes: expected a whole number >= 1, got {n!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
+        raise ApfMjError(f"--workers: expected a whole number >= 1, got {workers!r}")
+    if workers is not None and workers < 1:
+        raise ApfMjError(f"--workers: expected a whole number >= 1, got {workers}")
+    if backend not in ("process", "ray"):
+        raise ApfMjError(f"--backend: expected 'process' or 'ray', got {backend!r}")
+    if ray_ship_package and backend != "ray":
+        raise ApfMjError("--ray-ship-package: only with --backend ray")
+
+
+def _stream(
+    sweep: Sweep, tasks, workers, backend: str, address, todo: int, ship: bool, stats: dict
+) -> Iterator[Done]:
+    """The finished tasks of ``tasks`` from the backend: Ray (``stats`` filled with the
+    cluster's figures; nothing to reach when there is nothing ``todo``), a process pool, or
+    this process for one worker."""
+    if backend == "ray" and todo == 0:
+        return iter(())  # nothing to run: no cluster to reach
+    if backend == "ray":
+        return ray_backend(sweep, tasks, workers, address, ship_package=ship, stats=stats)
+    assert workers is not None  # None only for Ray (run_sweep)
+    if workers > 1:
+        return process_backend(sweep, tasks, workers)
+    return serial_backend(sweep, tasks)
 
 
 def _is_main_thread() -> bool:

@@ -32,6 +32,9 @@ __all__ = [
     "load_sweep_set",
     "part_folder",
     "part_name_fault",
+    "record_set",
+    "set_parts",
+    "sum_runs",
 ]
 
 #: The file a set's results folder names its parts in.
@@ -130,11 +133,11 @@ def load_sweep_set(path: str | Path) -> SweepSet:
     return SweepSet(name=str(name), path=str(p), parts=tuple(paths), description=description)
 
 
-def run_sweep_set(path, out, **kw) -> dict:
-    """Run (or resume) every part of the set ``path`` into ``out/<part name>``; the summed
-    figures of :func:`~apf_mj.sweep.run.run_sweep` (``csv``: the parts' files)."""
+def record_set(path, out) -> tuple[Path, list[dict]]:
+    """Check the sweep set ``path`` and record it in ``out/sweep_set.json`` (``out`` made
+    where it is missing): (the folder, its parts as {"name", "path"}), for
+    :func:`~apf_mj.sweep.run.run_sweep_set` to run each part into :func:`part_folder`."""
     from .file import load_sweep
-    from .run import run_sweep
 
     sweep_set = load_sweep_set(path)
     out = resolve_folder(out)
@@ -145,17 +148,20 @@ def run_sweep_set(path, out, **kw) -> dict:
         write_atomic(out / SET_FILE, json.dumps(record, indent=2))
     except OSError as exc:
         raise ApfMjError(f"cannot write {out}: {exc.strerror or exc}") from None
+    return out, parts
+
+
+def sum_runs(infos: list[dict]) -> dict:
+    """The figures of the parts' runs (:func:`~apf_mj.sweep.run.run_sweep`'s) summed: tasks,
+    rows and time added, the most workers, the notes and the ``csv`` files joined."""
     total: dict = {"tasks": 0, "new_rows": 0, "skipped": 0, "wall_time": 0.0, "workers": 0}
     notes: list[str] = []
-    csvs: list[str] = []
-    for part in parts:
-        info = run_sweep(part["path"], part_folder(out, part["name"]), **kw)
+    for info in infos:
         for key in ("tasks", "new_rows", "skipped", "wall_time"):
             total[key] += info[key]
         total["workers"] = max(total["workers"], info["workers"])
         notes += info["notes"]
-        csvs.append(info["csv"])
-    return {**total, "csv": ", ".join(csvs), "notes": notes}
+    return {**total, "csv": ", ".join(info["csv"] for info in infos), "notes": notes}
 
 
 def set_parts(out) -> list[dict] | None:
