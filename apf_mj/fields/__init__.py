@@ -7,15 +7,13 @@ special field for its (kind, variant): only the literal gantry field of Eqs. (20
 """
 
 from ..obstacles import Obstacle
-from .base import MIN_CLEARANCE, GradientField, RepulsiveField
+from ..settings import FIELD_VARIANTS
+from .base import MIN_CLEARANCE, TIE, GradientField, RepulsiveField
 from .gantry import LiteralGantryField, RadialGantryField, gantry_region, literal_force
 
 #: Eq. (12) for a sphere, and for the floor: the generic field under their old names.
 SphereField = GradientField
 FloorField = GradientField
-
-#: The variants of ``planner.gantry_field``.
-VARIANTS = ("radial", "literal")
 
 #: Special fields: (obstacle KIND, variant) -> field class; anything else is a GradientField.
 FIELDS: dict[tuple[str, str], type[RepulsiveField]] = {
@@ -24,8 +22,9 @@ FIELDS: dict[tuple[str, str], type[RepulsiveField]] = {
 
 __all__ = [
     "FIELDS",
+    "FIELD_VARIANTS",
     "MIN_CLEARANCE",
-    "VARIANTS",
+    "TIE",
     "FloorField",
     "GradientField",
     "LiteralGantryField",
@@ -43,6 +42,6 @@ def make_field(obstacle: Obstacle, gantry_field: str = "radial") -> RepulsiveFie
     "literal" (it changes the gantry's field only)."""
     if not isinstance(obstacle, Obstacle):
         raise TypeError(f"no repulsive field for {type(obstacle).__name__}")
-    if gantry_field not in VARIANTS:
+    if gantry_field not in FIELD_VARIANTS:  # planner.gantry_field's choices
         raise ValueError(f"gantry_field: expected 'radial' or 'literal', got {gantry_field!r}")
     return FIELDS.get((obstacle.KIND, gantry_field), GradientField)(obstacle)

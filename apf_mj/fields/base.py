@@ -18,11 +18,16 @@ import numpy as np
 
 from ..obstacles import Obstacle
 
-__all__ = ["GradientField", "MIN_CLEARANCE", "RepulsiveField"]
+__all__ = ["GradientField", "MIN_CLEARANCE", "TIE", "RepulsiveField"]
 
-# Clearances below this [m] are clipped before 1/clearance is taken: a link touching the obstacle
-# gets a large but finite push (and the episode reports the contact).
+#: [m] Clearances below this are clipped before 1/clearance is taken: a link touching the
+#: obstacle gets a large but finite push (and the episode reports the contact). The home of the
+#: constant: the numpy planner, the kernels (:mod:`apf_mj.kernels.profile`, compiled in as a
+#: constant) and the gantry fields import it from here.
 MIN_CLEARANCE = 1e-3
+#: [m] Samples of a link whose clearance is within this of the link's nearest one are tied: the
+#: first of them is the link's critical point (the numpy planner and :mod:`apf_mj.kernels.step`).
+TIE = 1e-9
 
 
 class RepulsiveField(abc.ABC):

@@ -65,6 +65,7 @@ def _drop_stale_cache() -> None:
     """
     import inspect
 
+    from ..fields import base as field_base
     from ..fields import gantry as gantry_field
     from ..obstacles import ALL_KINDS
     from ..obstacles import base as obstacle_base
@@ -72,6 +73,7 @@ def _drop_stale_cache() -> None:
 
     files = {inspect.getfile(k) for k in ALL_KINDS}
     files |= {inspect.getfile(gantry_field), inspect.getfile(obstacle_base)}
+    files |= {inspect.getfile(field_base)}  # MIN_CLEARANCE and TIE, compiled in as constants
     files |= {inspect.getfile(obstacle_convex)}
     # ... and this package's own files: step.py inlines kernels of the others
     files |= {str(p) for p in Path(__file__).parent.glob("*.py")}

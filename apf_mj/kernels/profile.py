@@ -6,11 +6,11 @@ fields); the self-collision repulsion (:mod:`.self_collision`) uses the same mag
 
 from __future__ import annotations
 
+from ..fields.base import MIN_CLEARANCE  # [m] 1/|dX| is taken of at least this (a constant)
 from . import njit
 
 __all__ = ["MIN_CLEARANCE", "PROFILE_CONTINUOUS", "PROFILE_FIRAS", "PROFILE_PAPER", "magnitude"]
 
-MIN_CLEARANCE = 1e-3  # [m] apf_mj.fields.MIN_CLEARANCE: 1/|dX| is taken of at least this
 PROFILE_PAPER, PROFILE_CONTINUOUS, PROFILE_FIRAS = 0, 1, 2  # layout.PROFILES
 
 

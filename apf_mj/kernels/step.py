@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from ..fields.base import TIE  # [m] samples this close to a link's nearest one are tied
 from ..fields.gantry import literal_force
 from . import njit
 from . import profile as prof
@@ -36,7 +37,6 @@ from .self_collision import self_clearance, self_repel
 
 __all__ = ["apf_step", "attract", "repel", "start_escape"]
 
-TIE = 1e-9  # [m] apf_mj.planner._TIE: samples this close to a link's nearest one are tied
 #: The task has 6 dimensions (position and orientation): arms with more joints are redundant.
 TASK_DIM = 6
 
@@ -91,6 +91,7 @@ def _field_force(fd, x, y, z, clear, radius, p, out):
     out[2] *= sc
 
 
+# complexity 16: a numba kernel, the critical point per link and per field kind in one pass
 @njit
 def repel(p, fields, samples, link_index, rot, org, pts, skip_forces, t_rep, alpha, f_rep, t_mov):
     """Critical points and their repulsion (Eqs. 12, 13, 15) at the sampled points ``pts``.
@@ -195,6 +196,7 @@ def start_escape(st, f_att, f_rep, escape_steps):
     st.escapes += 1
 
 
+# complexity 23: a numba kernel, one step's stages inlined (a call per stage costs per step)
 @njit
 def apf_step(q, q_out, joints, capsules, samples, link_index, fields, pairs, params, state, window):
     """One planner step from q (n,) into q_out (n,); ``state`` (a STATE record array) holds the
