@@ -359,6 +359,7 @@ def frame_ticks(times: np.ndarray, settings: VideoSettings) -> np.ndarray:
     return np.clip(np.searchsorted(times, t - 1e-9), 0, len(times) - 1)
 
 
+# complexity 19: per tick the moving goal, the obstacles, the trail and the contact highlight
 def render_frames(
     scene: Scene,
     traj,
@@ -591,6 +592,7 @@ def read_video(path) -> np.ndarray:
     return mediapy.read_video(str(path))
 
 
+# complexity 13 (mccabe; ruff 12): a try per way ffmpeg can fail, each its own message
 def write_video(
     path,
     scene: Scene,

@@ -178,6 +178,7 @@ def run_scenario(
     )
 
 
+# complexity 14: the start check, then a branch per optional output (trajectory, video, plots)
 def _run(
     scenario,
     label,

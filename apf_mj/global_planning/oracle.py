@@ -221,6 +221,7 @@ def plan_path(
     return path
 
 
+# complexity 17: argument checks, then one early answer per way a query ends; split, labels scatter
 def solve(
     robot,
     goal,

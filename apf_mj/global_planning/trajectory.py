@@ -57,6 +57,7 @@ class TimedPath:
         return np.diff(q, axis=0) / self.dt
 
 
+# complexity 16 (mccabe 19): input checks, a Ruckig segment per waypoint pair, the tick sampling
 def time_parameterise(
     path, v_max, a_max, j_max, dt: float, max_ticks: int | None = None
 ) -> TimedPath:

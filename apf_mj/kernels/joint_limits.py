@@ -54,6 +54,7 @@ def joint_limit_torque(joints, q, k, influence, out):
     return count
 
 
+# complexity 14: a numba kernel, the Cholesky solve written out in loops (no allocation)
 @njit
 def null_space_project(jac, z, out):
     """out = z - J^T (J J^T + lambda^2 I)^-1 J z for the 6 x n Jacobian ``jac`` (a Cholesky

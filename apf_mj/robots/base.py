@@ -154,6 +154,7 @@ class Robot:
     self_collision_exclude: tuple[tuple[str, str], ...] = ()
     tool: Tool | None = None
 
+    # complexity 13: one check per field of the description, each with its own message
     def __post_init__(self):
         n = self.dh.njoints
         for key in (

@@ -159,6 +159,7 @@ def _pose_error(q: np.ndarray, t: np.ndarray, table: DHTable) -> tuple[float, fl
     )
 
 
+# complexity 13: the closed form's three nested branches and the singular wrist, as derived
 def _solve(
     c: URInverseKinematics, t: np.ndarray, q6_free: float, tol: float
 ) -> tuple[np.ndarray, str]:
