@@ -136,3 +136,23 @@ def test_apf_khatib_in_the_servo_is_the_episodes():
     servo.reset(sc.start_configurations()[0])
     for want in traj.arrays()["target"][1:30]:
         assert np.abs(servo.step() - want).max() < 1e-12
+
+
+@pytest.mark.parametrize("algorithm", ["apf-guided", "ompl"])
+def test_the_global_planners_step_in_the_servo(algorithm):
+    pytest.importorskip("ompl")
+    pytest.importorskip("ruckig")
+    from apf_mj.planners.guided import GuidedAPFPlanner
+    from apf_mj.planners.ompl_baseline import OmplPlanner
+
+    sc = load_scenario("paper_sphere", {"planner.algorithm": algorithm})
+    servo = Servo(sc.robot, sc.obstacles, sc.planner, goal=sc.goal)
+    assert type(servo.planner) is {"apf-guided": GuidedAPFPlanner, "ompl": OmplPlanner}[algorithm]
+    q = np.array(sc.start_configurations()[0])
+    servo.reset(q)
+    for _ in range(5):
+        target = servo.step()
+    assert servo.last is not None and not servo.last.trapped
+    assert 0 < np.abs(target - q).max() < 0.5
+    servo.set_obstacle(0, replace(sc.obstacles[0], center=(0.4, 0.35, 0.25)), velocity=(0, 0.1, 0))
+    assert np.all(np.isfinite(servo.step()))
