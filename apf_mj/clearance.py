@@ -128,6 +128,10 @@ class CompiledClearance:
         return float(capsule_distance(f["kind"], prm, a, b, float(radius)))
 
 
+#: Candidates of the exact search evaluated at a time (ClearanceMonitor._exact_search).
+_CHUNK = 32
+
+
 class ClearanceMonitor:
     """The exact minimum link-obstacle clearance over an episode's configurations.
 
@@ -178,11 +182,14 @@ class ClearanceMonitor:
             axis=1,
         )
 
-    def update(self, q) -> float:
-        """Account for configuration q [rad]; returns its sampled minimum clearance [m]."""
+    def update(self, q, per_cap=None) -> float:
+        """Account for configuration q [rad]; returns its sampled minimum clearance [m].
+        ``per_cap``: :meth:`per_capsule` at q, computed already (the lockstep engine computes
+        it for many episodes in one call)."""
         if not self.obstacles:
             return np.inf
-        per_cap = self.per_capsule(q)
+        if per_cap is None:
+            per_cap = self.per_capsule(q)
         self._obs.append(self.obstacles)
         self._qs.append(np.array(q, dtype=float))
         self._bounds.append(per_cap - self.samples.half_spacing[:, None])
@@ -191,27 +198,55 @@ class ClearanceMonitor:
 
     def _exact(self) -> tuple[float, str, int]:
         if self._result is None:
-            best, cap, obs = np.inf, "", -1
-            if self._bounds:
-                bounds = np.stack(self._bounds)  # (T, ncap, nobs)
-                flat = bounds.ravel()
-                for idx in np.argsort(flat, kind="stable"):
-                    if flat[idx] >= best:
-                        break
-                    t, i, j = np.unravel_index(idx, bounds.shape)
-                    self.kin.update(self._qs[t])
-                    p0, p1 = self.kin.capsule_segments()[i]
-                    r = self.kin.capsule_radius[i]
-                    o = self._obs[t][j]
-                    d = (
-                        self._fast.exact(p0, p1, r, j, o if o is not self.obstacles[j] else None)
-                        if self._fast is not None
-                        else o.capsule_distance(p0, p1, r)
-                    )
-                    if d < best:
-                        best, cap, obs = d, self.kin.capsule_names[i], int(j)
-            self._result = (float(best), cap, obs)
+            self._result = self._exact_search()
         return self._result
+
+    def _exact_search(self) -> tuple[float, str, int]:
+        """The exact minimum: the stored lower bounds in ascending order, each candidate's exact
+        clearance until a bound reaches the best found. Candidates are evaluated a chunk at a
+        time (their exact clearances in one compiled call, each configuration's capsules once);
+        a candidate of a chunk past the stop has a clearance >= its bound >= the best, so it
+        changes nothing: the result is the one-at-a-time search's."""
+        best, cap, obs = np.inf, "", -1
+        if not self._bounds:
+            return best, cap, obs
+        bounds = np.stack(self._bounds)  # (T, ncap, nobs)
+        flat = bounds.ravel()
+        order = np.argsort(flat, kind="stable")
+        segments: dict[int, np.ndarray] = {}  # configuration -> its capsules' axes
+        start = 0
+        while start < len(order) and flat[order[start]] < best:
+            chunk = order[start : start + _CHUNK]
+            chunk = chunk[flat[chunk] < best]
+            start += _CHUNK
+            t, i, j = np.unravel_index(chunk, bounds.shape)
+            for tk in t:
+                if tk not in segments:
+                    self.kin.update(self._qs[tk])
+                    segments[tk] = self.kin.capsule_segments()
+            ends = np.array([segments[tk][ik] for tk, ik in zip(t, i)])
+            d = self._exact_many(t, i, j, ends)
+            for k in range(len(chunk)):
+                if flat[chunk[k]] >= best:
+                    return float(best), cap, obs
+                if d[k] < best:
+                    best, cap, obs = d[k], self.kin.capsule_names[i[k]], int(j[k])
+        return float(best), cap, obs
+
+    def _exact_many(self, t, i, j, ends) -> np.ndarray:
+        """Exact clearances [m] of capsules ``i`` (axes ``ends``: (k, 2, 3)) of configurations
+        ``t`` to obstacles ``j`` where they were then."""
+        out = np.empty(len(t))
+        for k in range(len(t)):
+            o = self._obs[t[k]][j[k]]
+            r = self.kin.capsule_radius[i[k]]
+            p0, p1 = ends[k, 0], ends[k, 1]
+            out[k] = (
+                self._fast.exact(p0, p1, r, j[k], o if o is not self.obstacles[j[k]] else None)
+                if self._fast is not None
+                else o.capsule_distance(p0, p1, r)
+            )
+        return out
 
     @property
     def minimum(self) -> float:

@@ -78,7 +78,21 @@ class _Lockstep:
         self.lo = model.jnt_range[jnt, 0] + model.jnt_margin[jnt]
         self.hi = model.jnt_range[jnt, 1] - model.jnt_margin[jnt]
         self.dt = float(model.opt.timestep)
+        self.qadr = np.asarray(adr)  # the robot's joints in qpos
+        self.vslice = slice(1 + model.nq, 1 + model.nq + model.nv)  # qvel in the state
         self._n = 0
+        self.clearance = None  # the shared compiled clearance of the group's monitors
+
+    def share_clearance(self, episodes: list[Episode]) -> None:
+        """Compute the group's sampled clearances in one call per tick when every episode's
+        monitor has the same compiled robot and obstacles (a scene's episodes do)."""
+        fasts = [ep.clearance.monitor._fast for ep in episodes]
+        first = fasts[0]
+        if first is None or any(f is None for f in fasts):
+            return
+        key = _packed(first)
+        if all(f is first or _packed(f) == key for f in fasts):
+            self.clearance = first
 
     def _grow(self, n: int) -> None:
         if n <= self._n:
@@ -92,10 +106,11 @@ class _Lockstep:
         self.models = [m] * n
         self._n = n
 
-    def step(self, episodes: list[Episode], targets: list) -> np.ndarray:
+    def step(self, episodes: list[Episode], targets: list) -> tuple[np.ndarray, list]:
         """One tick of physics for ``episodes`` toward ``targets``; each episode's data gets the
-        tick's final state. Returns, per episode, whether the tick was exact (module docstring):
-        False means the episode must be run again by the single-episode engine."""
+        tick's final state (and its monitor the tick's sampled clearances). Returns, per
+        episode, whether the tick was exact (module docstring; False: the episode must be run
+        again by the single-episode engine), and its (tracking error, joint speed)."""
         n = len(episodes)
         self._grow(n)
         for j, (ep, target) in enumerate(zip(episodes, targets)):
@@ -122,11 +137,37 @@ class _Lockstep:
         if self.limit_qadr.size:
             q = states[:, :, 1 + self.limit_qadr]  # the state: time, then qpos
             exact &= np.all((q > self.lo) & (q < self.hi), axis=(1, 2))
+        final = states[:, -1, :]
+        q = final[:, 1 + self.qadr]
+        # the divergence check's two reductions, for all at once (the same per row)
+        err = np.abs(np.asarray(targets) - q).max(axis=1)
+        speed = np.abs(final[:, self.vslice]).max(axis=1)
+        per_cap = self._clearances(q)
+        measured = []
         for j, ep in enumerate(episodes):
+            measured.append((float(err[j]), float(speed[j])))
             if exact[j]:
-                mujoco.mj_setState(self.model, ep.data, states[j, -1], _SPEC)
+                mujoco.mj_setState(self.model, ep.data, final[j], _SPEC)
                 ep.data.ctrl[:] = targets[j]
-        return exact
+                if per_cap is not None:
+                    ep.clearance.pending = per_cap[j].copy()
+        return exact, measured
+
+    def _clearances(self, q: np.ndarray):
+        """The sampled clearances (N, ncap, nobs) at the rows of q, or None (not shared)."""
+        c = self.clearance
+        if c is None:
+            return None
+        from ..kernels.batch import sampled_clearance_rows
+
+        out = np.empty((q.shape[0], *c._out.shape))
+        sampled_clearance_rows(c._joints, c._capsules, c._samples, c._fields, q, out)
+        return out
+
+
+def _packed(c) -> bytes:
+    """A compiled clearance's packed robot and obstacles, as bytes (equal: the same numbers)."""
+    return b"".join(a.tobytes() for a in (c._joints, c._capsules, c._samples, c._fields))
 
 
 def run_lockstep(episodes: list[Episode], starts: list) -> list[EpisodeResult]:
@@ -149,6 +190,7 @@ def run_lockstep(episodes: list[Episode], starts: list) -> list[EpisodeResult]:
             first.adr,
             first.scene.sensor_addresses(),
         )
+        lock.share_clearance([episodes[k] for k in running])
         settling: dict[int, int] = {}  # episode -> settle ticks left
         while running:
             ticking, targets = [], []
@@ -159,14 +201,14 @@ def run_lockstep(episodes: list[Episode], starts: list) -> list[EpisodeResult]:
                 else:
                     ticking.append(k)
                     targets.append(target)
-            exact = (
-                lock.step([episodes[k] for k in ticking], targets) if ticking else np.ones(0, bool)
-            )
+            if not ticking:
+                break
+            exact, measured = lock.step([episodes[k] for k in ticking], targets)
             running = []
-            for k, target, ok in zip(ticking, targets, exact):
+            for k, target, ok, m in zip(ticking, targets, exact, measured):
                 if not ok:
                     rerun.append(k)
-                elif _after_tick(episodes[k], k, target, settling):
+                elif _after_tick(episodes[k], k, target, settling, m):
                     running.append(k)
                 else:
                     results[k] = episodes[k].result()[0]
@@ -194,12 +236,12 @@ def _next_target(ep: Episode, k: int, settling: dict[int, int]):
     return None
 
 
-def _after_tick(ep: Episode, k: int, target, settling: dict[int, int]) -> bool:
+def _after_tick(ep: Episode, k: int, target, settling: dict[int, int], measured) -> bool:
     """The tick's observers and verdict; whether the episode runs on."""
     if k not in settling:
-        return ep.after_step(target) is None
+        return ep.after_step(target, measured) is None
     settling[k] -= 1
-    if ep.settle_tick(target) and settling[k] > 0:
+    if ep.settle_tick(target, measured) and settling[k] > 0:
         return True
     ep.end_settle()
     del settling[k]

@@ -282,10 +282,11 @@ class Episode:
             mujoco.mj_forward(model, data)
             self.sense()
 
-    def after_step(self, target) -> str | None:
+    def after_step(self, target, measured=None) -> str | None:
         """After the tick's physics: the divergence check, the observers, the contact verdict,
-        the wall-clock pacing. Returns the outcome when the tick ended the episode."""
-        why = self.divergence.check(self, target)
+        the wall-clock pacing. Returns the outcome when the tick ended the episode.
+        ``measured``: the tick's (tracking error, joint speed), computed already (lockstep)."""
+        why = self.divergence.check(self, target, measured)
         if why is not None:
             self.outcome, self.reason = "diverged", why
             return self.outcome
@@ -319,10 +320,10 @@ class Episode:
             return 0
         return int(round(sim.settle_time / sim.control_period))
 
-    def settle_tick(self, target) -> bool:
+    def settle_tick(self, target, measured=None) -> bool:
         """After one settle tick's physics: False when it ended the settling (diverged, or
         stopped by the caller)."""
-        why = self.divergence.check(self, target)
+        why = self.divergence.check(self, target, measured)
         if why is not None:
             self.outcome, self.reason = "diverged", why + " while settling"
             return False

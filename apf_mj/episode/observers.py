@@ -110,8 +110,10 @@ class Divergence:
         self._numbers = data.warning.number
         self.warn0 = int(self._numbers.sum())
 
-    def check(self, ep: Episode, target) -> str | None:
-        """Why the simulation has diverged (a reason), or None. Before the contact verdict."""
+    def check(self, ep: Episode, target, measured=None) -> str | None:
+        """Why the simulation has diverged (a reason), or None. Before the contact verdict.
+        ``measured``: (tracking error, joint speed) of the tick, computed already (the lockstep
+        computes them for every episode at once: the same reductions)."""
         data = ep.data
         # MuJoCo's own checks (mj_checkPos/Vel/Acc) turn NaN or runaway (> 1e10) states into
         # warnings; a blow-up below that is caught by the state itself.
@@ -120,9 +122,11 @@ class Divergence:
             return "simulation diverged (MuJoCo warning: NaN or runaway state)"
         if not self.physics:
             return None if np.isfinite(data.qpos).all() else "simulation diverged (NaN state)"
-        # Two reductions per tick (NaN propagates through max): a few us, not a dozen.
-        err = float(np.abs(target - data.qpos[ep.adr]).max())
-        speed = float(np.abs(data.qvel).max())
+        if measured is not None:
+            err, speed = measured
+        else:  # two reductions per tick (NaN propagates through max): a few us, not a dozen
+            err = float(np.abs(target - data.qpos[ep.adr]).max())
+            speed = float(np.abs(data.qvel).max())
         if err <= MAX_TRACKING_ERROR and speed <= MAX_JOINT_SPEED:
             self.max_tracking_error = max(self.max_tracking_error, err)
             return None
@@ -154,11 +158,13 @@ class Clearance:
         self.monitor = ClearanceMonitor(kin, obstacles)
         self.world = world
         self.last = math.inf  # the tick's sampled clearance (the recorder's column)
+        self.pending = None  # the tick's per-capsule clearances, computed already (lockstep)
 
     def observe(self, ep: Episode, target, tracked: bool) -> None:
         for i in self.world.moving:  # the clearance to the obstacles where they are now
             self.monitor.set_obstacle(i, self.world.obstacle(i, ep.t))
-        self.last = self.monitor.update(ep.q)
+        self.last = self.monitor.update(ep.q, self.pending)
+        self.pending = None
 
     @property
     def minimum(self) -> float:

@@ -1,0 +1,44 @@
+"""The kernels of many episodes at once (the lockstep engine, :mod:`apf_mj.episode.batch`): one
+call runs a kernel for each row of stacked per-episode arrays. Each row's arithmetic is the
+single kernel's own (it is called per row), so the numbers are the same to the bit."""
+
+from __future__ import annotations
+
+from . import njit
+from .clearance import sampled_clearance
+from .step import apf_step
+
+__all__ = ["apf_step_rows", "sampled_clearance_rows"]
+
+
+@njit
+def sampled_clearance_rows(joints, capsules, samples, fields, qs, out):
+    """:func:`~apf_mj.kernels.clearance.sampled_clearance` at each row of qs (N, n) into out
+    (N, ncap, nf), one robot and one set of fields for all rows."""
+    for r in range(qs.shape[0]):
+        sampled_clearance(joints, capsules, samples, fields, qs[r], out[r])
+
+
+@njit
+def apf_step_rows(
+    rows, q, q_out, joints, capsules, samples, link_index, fields, pairs, params, state, meta,
+    qs, steps, sums,
+):  # fmt: skip
+    """:func:`~apf_mj.kernels.step.apf_step` for each episode ``rows[k]`` of stacked
+    per-episode arrays (q, q_out: (N, n); fields: (N, nf); params, state, meta: (N,); the
+    local-minimum windows qs, steps, sums: (N, ...)); the robot's arrays are shared."""
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        apf_step(
+            q[i],
+            q_out[i],
+            joints,
+            capsules,
+            samples,
+            link_index,
+            fields[i],
+            pairs,
+            params[i : i + 1],
+            state[i : i + 1],
+            (meta[i : i + 1], qs[i], steps[i], sums[i]),
+        )
