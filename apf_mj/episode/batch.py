@@ -24,6 +24,8 @@ episodes. Everything else runs :meth:`Episode.run`.
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
@@ -81,7 +83,7 @@ class _Lockstep:
         self.qadr = np.asarray(adr)  # the robot's joints in qpos
         self.vslice = slice(1 + model.nq, 1 + model.nq + model.nv)  # qvel in the state
         self._n = 0
-        self.clearance = None  # the shared compiled clearance of the group's monitors
+        self.clearance: Any = None  # the shared compiled clearance of the group's monitors
 
     def share_clearance(self, episodes: list[Episode]) -> None:
         """Compute the group's sampled clearances in one call per tick when every episode's
