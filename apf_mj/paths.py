@@ -131,9 +131,9 @@ class Path3:
         return float(self.times[-1])
 
     # ---- reading ------------------------------------------------------------------------------
-    @classmethod
     # complexity 14: one pass over the waypoints, each check a line; split, it would pass its
     # three growing lists and the error's context through every part
+    @classmethod
     def from_waypoints(
         cls,
         waypoints: Any,
@@ -188,9 +188,9 @@ class Path3:
             )
         return cls._build(times, positions, quats, key, path, oriented=given > 0)
 
-    @classmethod
     # complexity 20: one streaming pass over a bounded file (no list of its lines); split, the
     # parts would share the header, the rows and the line numbers of every error
+    @classmethod
     def from_csv(
         cls, csv_path: str | Path, key: str = "goal_path.csv", owner: str | Path | None = None
     ) -> Path3:
