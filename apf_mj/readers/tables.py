@@ -57,7 +57,7 @@ TYPES: dict[str, tuple[Callable[[Any], bool], str, Callable[[Any], Any]]] = {
     "int": (lambda v: isinstance(v, int) and not isinstance(v, bool), "a whole number", int),
     # a number of any size (TOML integers stand for floats): the bounds are the settings' own
     "float": (_is_number, "a number", float),
-    "number": (lambda v: _is_number(v) and _finite(v), "a finite number", float),
+    "number": (lambda v: _is_number(v) and _finite(v), "a number", float),  # finite
     "table": (lambda v: isinstance(v, dict), "a table", lambda v: v),
     "array": (lambda v: isinstance(v, list), "an array", lambda v: v),
     "tables": (
