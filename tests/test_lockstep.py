@@ -8,6 +8,7 @@ import pytest
 from apf_mj import load_scenario
 from apf_mj.episode import Episode
 from apf_mj.episode import batch as batch_mod
+from apf_mj.planners.compiled import PlannerStack
 from apf_mj.resources import SCENARIO_DIR
 from apf_mj.scene import build_scene
 from apf_mj.sweep import backends, load_sweep
@@ -21,9 +22,9 @@ SWEEPS_ALL = sorted(
 )
 
 
-def _rows(sweep, tasks, *, lockstep: bool, monkeypatch) -> tuple[list[dict], int]:
+def _rows(sweep, tasks, *, lockstep: bool, monkeypatch) -> tuple[list[dict], dict]:
     monkeypatch.setattr(backends, "_ompl_installed", lambda: False)  # no labels: not compared
-    calls = {"n": 0}
+    calls = {"n": 0, "stack": 0}
     real = batch_mod._Lockstep.step
 
     def counted(self, episodes, targets):
@@ -31,6 +32,14 @@ def _rows(sweep, tasks, *, lockstep: bool, monkeypatch) -> tuple[list[dict], int
         return real(self, episodes, targets)
 
     monkeypatch.setattr(batch_mod._Lockstep, "step", counted)
+    real_stack = PlannerStack.step
+
+    def stacked(self, rows):
+        calls["stack"] += 1
+        return real_stack(self, rows)
+
+    calls["stack"] = 0
+    monkeypatch.setattr(PlannerStack, "step", stacked)
     if not lockstep:
         monkeypatch.setattr(batch_mod, "can_lockstep", lambda ep: False)
     backends._CACHE.clear()
@@ -38,27 +47,28 @@ def _rows(sweep, tasks, *, lockstep: bool, monkeypatch) -> tuple[list[dict], int
     out = [row for rows in backends.run_tasks(key, tasks) for row in rows]
     monkeypatch.undo()
     if not lockstep:
-        assert calls["n"] == 0
-    return out, calls["n"]
+        assert calls["n"] == calls["stack"] == 0
+    return out, calls
 
 
 def _compare(name: str, problems: int, monkeypatch) -> int:
     sweep = load_sweep(SCENARIO_DIR / f"{name}.toml")
     tasks = [(i, v) for i in range(problems) for v in range(len(sweep.variants))]
     single, _ = _rows(sweep, tasks, lockstep=False, monkeypatch=monkeypatch)
-    locked, ticks = _rows(sweep, tasks, lockstep=True, monkeypatch=monkeypatch)
+    locked, calls = _rows(sweep, tasks, lockstep=True, monkeypatch=monkeypatch)
     assert len(single) == len(locked) > 0
     for a, b in zip(single, locked):
         a = {k: v for k, v in a.items() if k not in TIMING_COLUMNS}
         b = {k: v for k, v in b.items() if k not in TIMING_COLUMNS}
         assert a == b, {k: (a[k], b.get(k)) for k in a if a[k] != b.get(k)}
-    return ticks
+    return calls
 
 
 @pytest.mark.parametrize("name", SWEEPS_FAST)
 def test_lockstep_rows_equal_the_single_engine(name, monkeypatch):
-    ticks = _compare(name, 2, monkeypatch)
-    assert ticks > 100  # the rows came from the lockstep, not from a fallback
+    calls = _compare(name, 2, monkeypatch)
+    # the rows came from the lockstep (and its stacked planner steps), not from a fallback
+    assert calls["n"] > 100 and calls["stack"] > 100
 
 
 @pytest.mark.slow

@@ -24,6 +24,7 @@ episodes. Everything else runs :meth:`Episode.run`.
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import mujoco
@@ -194,10 +195,10 @@ def run_lockstep(episodes: list[Episode], starts: list) -> list[EpisodeResult]:
         )
         lock.share_clearance([episodes[k] for k in running])
         settling: dict[int, int] = {}  # episode -> settle ticks left
+        rows = _planner_stacks(episodes, running)
         while running:
             ticking, targets = [], []
-            for k in running:
-                target = _next_target(episodes[k], k, settling)
+            for k, target in _targets(episodes, running, settling, rows):
                 if target is None:
                     results[k] = episodes[k].result()[0]
                 else:
@@ -221,21 +222,67 @@ def run_lockstep(episodes: list[Episode], starts: list) -> list[EpisodeResult]:
     return [r for r in results if r is not None]
 
 
-def _next_target(ep: Episode, k: int, settling: dict[int, int]):
-    """The episode's target for this tick (its planner's step, or the settle target), or None
-    when it has ended."""
-    if k in settling:
-        assert ep.planner is not None
-        return ep.planner.q
-    target = ep.before_step()
-    if target is not None:
-        return target
-    n = ep.settle_ticks()
-    if n > 0:
-        settling[k] = n
-        assert ep.planner is not None
-        return ep.planner.q
-    return None
+def _planner(ep: Episode) -> Any:
+    assert ep.planner is not None, "initialize_episode first"
+    return ep.planner
+
+
+def _planner_stacks(episodes: list[Episode], running: list[int]) -> dict[int, tuple]:
+    """episode -> (its :class:`~apf_mj.planners.compiled.PlannerStack`, its row): the compiled
+    planners, one stack per layout (a variant's episodes share one), each stepped by one kernel
+    call a tick. Other planners are not in the map (they step one by one)."""
+    from ..planners.compiled import PlannerStack
+
+    groups: dict[bytes, list[int]] = {}
+    for k in running:
+        planner = _planner(episodes[k])
+        if PlannerStack.compatible(planner):
+            groups.setdefault(PlannerStack.layout(planner), []).append(k)
+    out: dict[int, tuple] = {}
+    for ks in groups.values():
+        if len(ks) > 1:
+            stack = PlannerStack([_planner(episodes[k]) for k in ks])
+            out.update({k: (stack, r) for r, k in enumerate(ks)})
+    return out
+
+
+def _targets(episodes: list[Episode], running: list[int], settling: dict[int, int], rows: dict):
+    """(episode, its target for this tick or None when it has ended), for each running one:
+    the planners' steps (the stacked ones in one call), or the settle target."""
+    out: dict[int, Any] = {}
+    planning = []
+    for k in running:
+        if k in settling:
+            out[k] = _planner(episodes[k]).q
+        elif episodes[k].prepare_step():
+            planning.append(k)
+        else:
+            out[k] = None
+    by_stack: dict[int, tuple] = {}  # id(stack) -> (stack, [episode], [row])
+    for k in planning:
+        if k in rows:
+            stack, r = rows[k]
+            entry = by_stack.setdefault(id(stack), (stack, [], []))
+            entry[1].append(k)
+            entry[2].append(r)
+    for stack, ks, rs in by_stack.values():
+        t0 = time.perf_counter_ns()
+        infos = stack.step(rs)
+        each = (time.perf_counter_ns() - t0) // len(ks)  # the call's time, shared
+        for k, info in zip(ks, infos):
+            out[k] = episodes[k].take_step(info, each)
+    for k in planning:
+        if k not in rows:
+            t0 = time.perf_counter_ns()
+            info = _planner(episodes[k]).step()
+            out[k] = episodes[k].take_step(info, time.perf_counter_ns() - t0)
+    for k in planning:  # a step that ended the episode: a reached one settles first
+        if out[k] is None:
+            n = episodes[k].settle_ticks()
+            if n > 0:
+                settling[k] = n
+                out[k] = _planner(episodes[k]).q
+    return [(k, out[k]) for k in running]
 
 
 def _after_tick(ep: Episode, k: int, target, settling: dict[int, int], measured) -> bool:

@@ -140,6 +140,7 @@ class Episode:
         self.outcome: str | None = None
         self.reason = ""
         self._timings: list[int] = []
+        self._t_tick = 0.0  # the time of the tick being planned
         self._stopped = False  # on_tick returned False
 
     # ---- the observers --------------------------------------------------------------------
@@ -225,30 +226,46 @@ class Episode:
         """The tick's planner step: the goal and the obstacles where they are now, then one
         step. Returns its joint target [rad], or None when the step ended the episode (the goal
         reached, a local minimum it cannot escape, the step budget spent)."""
+        if not self.prepare_step():
+            return None
+        assert self.planner is not None, "initialize_episode first"
+        t0 = time.perf_counter_ns()
+        info = self.planner.step()
+        return self.take_step(info, time.perf_counter_ns() - t0)
+
+    def prepare_step(self) -> bool:
+        """Before the planner's step: the goal and the obstacles where they are at the tick's
+        time (the lockstep steps many planners between this and :meth:`take_step`). False:
+        the step budget is spent (the episode ended)."""
         ps, world, planner = self.scenario.planner, self.world, self.planner
         assert planner is not None, "initialize_episode first"
         if self.steps >= ps.max_steps:
             self.outcome = "step_budget"
-            return None
+            return False
         self.steps += 1
-        t_tick = float(self.data.time)
+        self._t_tick = float(self.data.time)
         if self.steps > 1:  # the goal and the obstacles where they are at the tick's time
-            world.to_planner(planner, t_tick)
+            world.to_planner(planner, self._t_tick)
         if self.goal_source is not None:
             g = self.goal_source(self.model, self.data)
             if g is not None:
                 world.goal = g
                 planner.set_goal(g)
-        t0 = time.perf_counter_ns()
-        info = planner.step()
-        self._timings.append(time.perf_counter_ns() - t0)
+        return True
+
+    def take_step(self, info, elapsed_ns: int):
+        """After the planner's step ``info`` (which took ``elapsed_ns``): its joint target
+        [rad], or None when it ended the episode (reached, or trapped)."""
+        ps, world, planner = self.scenario.planner, self.world, self.planner
+        assert planner is not None, "initialize_episode first"
+        self._timings.append(elapsed_ns)
         if self.recorder is not None:
             self.recorder.event(float(self.data.time), info)
         duration = world.motion.duration
         if (
             info.reached
             and self.goal_source is None
-            and t_tick >= duration - 1e-9  # (the physics clock sums its timesteps)
+            and self._t_tick >= duration - 1e-9  # (the physics clock sums its timesteps)
             and (duration == 0.0 or at_goal(self.kin, info.q, world.goal, ps))
         ):  # (a moving scene: the episode checks the planner's word against the goal now)
             self.outcome, self.reason = "reached", "goal within tolerance"

@@ -27,7 +27,7 @@ from ..local_minimum import LocalMinimumDetector
 from .base import StepInfo, check_obstacle_update, field_table
 from .problem import Problem
 
-__all__ = ["FastAPFPlanner"]
+__all__ = ["FastAPFPlanner", "PlannerStack"]
 
 _I = {name: i for i, name in enumerate(STATE.names or ())}  # field -> position in .item()
 
@@ -137,6 +137,10 @@ class FastAPFPlanner:
             self._state,
             self.detector.arrays,
         )
+        return self._finish()
+
+    def _finish(self) -> StepInfo:
+        """After the kernel: advance q (unless the goal is reached), and what the step did."""
         # One .item() reads the whole record (a field at a time from Python costs ~0.4 us).
         st = self._state[0].item()
         reached = bool(st[_I["reached"]])
@@ -157,3 +161,88 @@ class FastAPFPlanner:
             self_clearance=st[_I["self_clearance"]],
             n_moving=st[_I["n_moving"]],
         )
+
+
+class PlannerStack:
+    """Several :class:`FastAPFPlanner` of one robot and one settings layout (a sweep variant's
+    episodes), stepped by one kernel call (:func:`apf_mj.kernels.batch.apf_step_rows`).
+
+    Each planner's per-episode arrays (its fields, goal, state and local-minimum window) become
+    rows of stacked arrays, and the planner keeps views of its rows: its own methods
+    (``set_goal``, ``set_obstacle``, ``set_subgoal``, ``step``) work on as before. Each row's
+    step is the single kernel's, so the joints are the same to the bit.
+    """
+
+    #: what the planners of one stack share (the robot's packed arrays)
+    SHARED = ("_joints", "_capsules", "_samples", "_link_index", "_pairs")
+
+    def __init__(self, planners: list[FastAPFPlanner]):
+        key = self.layout(planners[0])
+        if any(self.layout(p) != key for p in planners[1:]):
+            raise ValueError("the planners differ in their robot, fields or windows")
+        self.planners = planners
+        self.q = np.stack([p.q for p in planners])
+        self.q_out = np.stack([p._q_out for p in planners])
+        self.fields = np.stack([p._fields for p in planners])
+        self.params = np.concatenate([p._params for p in planners])
+        self.state = np.concatenate([p._state for p in planners])
+        d = [p.detector for p in planners]
+        self.meta = np.concatenate([x.meta for x in d])
+        self.qs = np.stack([x.qs for x in d])
+        self.steps = np.stack([x.steps for x in d])
+        self.sums = np.stack([x.sums for x in d])
+        for k, p in enumerate(planners):  # each planner now works on its rows
+            p._fields = self.fields[k]
+            p._prm, p._vel = p._fields["prm"], p._fields["vel"]
+            p._moving = p._fields["moving"]
+            p._params = self.params[k : k + 1]
+            p._state = self.state[k : k + 1]
+            p._q_out = self.q_out[k]
+            det = p.detector
+            det.meta, det.qs, det.steps, det.sums = (
+                self.meta[k : k + 1],
+                self.qs[k],
+                self.steps[k],
+                self.sums[k],
+            )
+
+    @classmethod
+    def layout(cls, planner: FastAPFPlanner) -> bytes:
+        """What planners must share to be stacked: the robot's packed arrays (their bytes) and
+        the shapes of the fields and the local-minimum window."""
+        parts = [getattr(planner, name) for name in cls.SHARED]
+        shapes = (planner._fields.shape, planner.detector.qs.shape)
+        return repr(shapes).encode() + b"|".join(
+            repr((a.shape, a.dtype.descr)).encode() + a.tobytes() for a in parts
+        )
+
+    @staticmethod
+    def compatible(planner) -> bool:
+        """Whether ``planner`` can join a stack (the compiled APF planner itself)."""
+        return type(planner) is FastAPFPlanner
+
+    def step(self, rows) -> list[StepInfo]:
+        """One step of each planner ``rows[k]`` (indices into :attr:`planners`), in one call."""
+        from ..kernels.batch import apf_step_rows
+
+        for k in rows:
+            self.q[k] = self.planners[k].q
+        first = self.planners[0]
+        apf_step_rows(
+            np.asarray(rows, dtype=np.int64),
+            self.q,
+            self.q_out,
+            first._joints,
+            first._capsules,
+            first._samples,
+            first._link_index,
+            self.fields,
+            first._pairs,
+            self.params,
+            self.state,
+            self.meta,
+            self.qs,
+            self.steps,
+            self.sums,
+        )
+        return [self.planners[k]._finish() for k in rows]
