@@ -207,13 +207,14 @@ def test_a_second_sweep_on_the_same_folder_is_refused(ref, tmp_path):
 def test_worker_death_rows_have_their_label_and_are_run_again(ref, tmp_path, monkeypatch):
     import apf_mj.sweep.backends as sweep_mod  # where the backends look run_task up
 
-    from .test_sweep import _dying_run_task
+    from .test_sweep import _dying_run_task, _dying_run_tasks
 
     d = tmp_path / "d"
     d.mkdir()
     sweep, out = d / "t.toml", d / "out"
     sweep.write_text(SWEEP)
     monkeypatch.setattr(sweep_mod, "run_task", _dying_run_task)
+    monkeypatch.setattr(sweep_mod, "run_tasks", _dying_run_tasks)
     run_sweep(sweep, out, workers=2, progress=False)
     dead = [r for r in scan(out / CSV_NAME).rows if r["outcome"] == "error"]
     assert len(dead) == 2 and all(r["variant_label"] for r in dead)

@@ -349,6 +349,7 @@ def test_a_dying_worker_loses_only_its_own_task(tmp_path, sweep_file, monkeypatc
     import apf_mj.sweep.backends as sweep_mod  # where the backends look run_task up
 
     monkeypatch.setattr(sweep_mod, "run_task", _dying_run_task)
+    monkeypatch.setattr(sweep_mod, "run_tasks", _dying_run_tasks)
     run_sweep(sweep_file, tmp_path / "d", workers=2, progress=False)
     rows = read_rows(tmp_path / "d" / "episodes.csv")
     keys = [_key(r) for r in rows]
@@ -365,7 +366,16 @@ def _dying_run_task(path, i, v):
     return _REAL_RUN_TASK(path, i, v)
 
 
+def _dying_run_tasks(path, tasks):
+    """run_tasks (a worker's batch), except that a batch with problem 2 kills its worker: every
+    task of the batch is then a suspect, run again alone (by run_task)."""
+    if any(i == 2 for i, _ in tasks):
+        os._exit(3)
+    return _REAL_RUN_TASKS(path, tasks)
+
+
 from apf_mj.sweep import run_task as _REAL_RUN_TASK  # noqa: E402
+from apf_mj.sweep.backends import run_tasks as _REAL_RUN_TASKS  # noqa: E402
 
 
 def test_report_plots_at_full_success(tmp_path):
