@@ -229,6 +229,11 @@ def with_settings(scenario: Scenario, overrides: dict[str, _Any]) -> Scenario:
         if name not in known:
             raise ScenarioError(scenario.path, key, f"a key of [{table}]: {sorted(known)}")
         changes[table][name] = value
+    from .readers.planner import algorithm_fault
+
+    why = algorithm_fault(changes["planner"])  # the registry's names (settings cannot see it)
+    if why is not None:
+        raise ScenarioError(scenario.path, "planner.algorithm", why.split(": ", 1)[1][9:])
     new = {}
     for table, values in changes.items():
         try:

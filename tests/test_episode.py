@@ -142,3 +142,21 @@ def test_mujoco_warnings_do_not_write_a_log_into_the_working_directory(tmp_path,
     mujoco.mj_step(m, d)
     assert d.warning.number.sum() > 0
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_an_unknown_algorithm_is_a_one_line_error():
+    """The registry's names: with_settings refuses another (a ScenarioError naming the key), and
+    a PlannerSettings built in Python with one fails when the episode builds its planner."""
+    from dataclasses import replace
+
+    import pytest
+
+    import apf_mj
+    from apf_mj.errors import ApfMjValueError, ScenarioError
+
+    sc = load_scenario("paper_sphere")
+    with pytest.raises(ScenarioError, match=r"'planner.algorithm': expected one of \['apf'"):
+        apf_mj.with_settings(sc, {"planner.algorithm": "nope"})
+    bad = replace(sc, planner=replace(sc.planner, algorithm="nope"))
+    with pytest.raises(ApfMjValueError, match="planner.algorithm: expected one of"):
+        run_episode(bad)
