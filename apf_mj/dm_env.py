@@ -25,8 +25,9 @@ scenario's scene; reset/step follow dm_env's conventions (``dm_env.TimeStep``), 
   LAST with discount 1 (outcome "time_limit"), the state still has a value. A step that both
   terminates and reaches the time limit is a termination. :attr:`ApfTask.outcome` says which.
 
-A moving scene (:mod:`apf_mj.motion`) moves its mocap obstacles to where they are at the start
-of each control step, ``goal_pos`` / ``goal_quat`` are the goal where it is then, and reaching
+A moving scene (:mod:`apf_mj.motion`) moves its mocap obstacles to where they are before every
+physics step (as the episode engine does; contacts are counted after every physics step too),
+``goal_pos`` / ``goal_quat`` are the goal where it is then, and reaching
 it terminates the episode only once every path has ended.
 
 :class:`APFPolicy` is the paper's planner as a policy, so ``env = load("paper_gantry")``,

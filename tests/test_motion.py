@@ -634,8 +634,9 @@ def test_the_dm_control_environment_moves_its_obstacles():
     while not ts.last():
         ts = env.step(policy(ts))
         steps += 1
-        if steps == 200:  # the mocap sphere where its path has it (set at the step's start)
-            t = env.physics.data.time - env.task.scenario.simulation.control_period
+        if steps == 200:  # the mocap sphere where its path has it at the last physics step's
+            # start (the engine's: moved before every physics step)
+            t = env.physics.data.time - env.task.scenario.simulation.timestep
             assert env.physics.data.xpos[body] == pytest.approx(path.position(t))
     assert env.task.outcome == "reached" and env.physics.data.time >= path.duration
 
