@@ -30,7 +30,7 @@ from dataclasses import replace
 import numpy as np
 
 from .episode import run_episode
-from .planners import make_planner
+from .planners import Problem, make_planner
 from .scenario import SCENARIO_DIR, load_scenario
 from .scene import build_scene
 
@@ -59,7 +59,7 @@ def _planner_steps(scene_name: str, overrides: dict, repeats: int) -> np.ndarray
     sc = load_scenario(scene_name)
     settings = replace(sc.planner, **overrides)
     scene = build_scene(sc)
-    planner = make_planner(scene.model, sc.obstacles, sc.goal, settings)
+    planner = make_planner(Problem.from_scenario(replace(sc, planner=settings), scene))
     q0 = sc.start_configurations()[0]
     samples = []
     for rep in range(repeats + 1):  # the first run warms up (and compiles)
@@ -88,7 +88,7 @@ def _moving_steps(scene_name: str, repeats: int) -> dict:
     sc = load_scenario(scene_name, {"planner.algorithm": "apf", "planner.implementation": "fast"})
     motion = Motion(sc)
     scene = build_scene(sc)
-    planner = make_planner(scene.model, motion.obstacles(0.0), motion.goal(0.0), sc.planner)
+    planner = make_planner(Problem.from_scenario(sc, scene))
     q0 = sc.start_configurations()[0]
     period = sc.simulation.control_period
     step_us: list[float] = []
@@ -233,6 +233,8 @@ def _global_queries() -> dict | None:
     }
 
 
+# complexity 14: one figure after another, each optional (OMPL, the sweeps); a list of the
+# figures' own functions, it reads best in one place.
 def run_bench(*, repeats: int = 3, sweep_episodes: int = 20, sweeps: bool = True) -> dict:
     """Every figure of ``apf-mj bench`` as one dict (repeats and sweep_episodes >= 1)."""
     for name, v in (("repeats", repeats), ("sweep_episodes", sweep_episodes)):

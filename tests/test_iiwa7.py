@@ -11,7 +11,7 @@ from apf_mj.robots import IIWA7, ROBOTS
 from apf_mj.robots.dh import UR5_DH, fk_flange, fk_frames
 from apf_mj.robots.ik import UnreachablePoseError, ik_all, ik_solutions, wrap_angle
 from apf_mj.robots.ik_sew import SEWInverseKinematics
-from apf_mj.robots.mjcf import robot_of_model, robot_spec
+from apf_mj.robots.mjcf import ROBOT_TEXT, _text, robot_spec
 from apf_mj.scenario import load_scenario
 
 PI = np.pi
@@ -68,7 +68,7 @@ def test_committed_model_matches_the_dh_table():
     """models/iiwa7.xml: its flange site is the DH chain's flange to 1e-9 (configurations within
     the joint ranges)."""
     m = mujoco.MjModel.from_xml_path(str(IIWA7.model_path))
-    assert robot_of_model(m) is IIWA7 and m.nu == m.njnt == 7
+    assert _text(m, ROBOT_TEXT) == "iiwa7" and m.nu == m.njnt == 7
     d = mujoco.MjData(m)
     for q in _random_q(np.random.default_rng(11), 50):
         d.qpos[:] = q

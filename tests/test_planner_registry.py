@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import apf_mj
-from apf_mj.errors import ApfMjValueError
+from apf_mj.errors import ApfMjTypeError, ApfMjValueError
 from apf_mj.planners import ALGORITHMS, PLANNERS, Problem, StepInfo, make_planner, registry
 from apf_mj.planners.apf import APFPlanner
 from apf_mj.planners.compiled import FastAPFPlanner
@@ -115,14 +115,7 @@ def test_a_composed_scene_holds_the_obstacles_as_mocap_bodies():
     assert m.body("obstacle_0").mocapid[0] >= 0 and m.geom("floor").contype == 2
 
 
-def test_the_legacy_form_builds_the_same_planner():
-    """``make_planner(model, obstacles, goal, settings)``: until the engine switches (issue 21)."""
+def test_make_planner_takes_a_problem():
     sc = load_scenario("paper_sphere")
-    scene = build_scene(sc)
-    old = make_planner(scene.model, sc.obstacles, sc.goal, sc.planner)
-    new = make_planner(Problem.from_scenario(sc, scene))
-    q0 = sc.start_configurations()[0]
-    old.reset(q0)
-    new.reset(q0)
-    for _ in range(20):
-        assert np.array_equal(old.step().q, new.step().q)
+    with pytest.raises(ApfMjTypeError, match="expected a Problem"):
+        make_planner(build_scene(sc).model)

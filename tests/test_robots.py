@@ -32,7 +32,7 @@ from apf_mj.robots import (
 )
 from apf_mj.robots.dh import DHTable, fk_flange, fk_frames
 from apf_mj.robots.ik import URInverseKinematics, ik_all, ik_solutions, wrap_angle
-from apf_mj.robots.mjcf import model_xml, robot_of_model, robot_spec
+from apf_mj.robots.mjcf import ROBOT_TEXT, _text, model_xml, robot_spec
 from apf_mj.scenario import load_scenario, scenario_from_dict
 from apf_mj.scene import build_scene
 
@@ -166,7 +166,7 @@ def test_committed_model_is_what_the_generator_writes(robot):
 
 def test_committed_model_loads_names_its_robot_and_matches_dh(robot):
     m = mujoco.MjModel.from_xml_path(str(robot.model_path))
-    assert robot_of_model(m) is robot
+    assert _text(m, ROBOT_TEXT) == robot.name  # the file says which robot it is
     d = mujoco.MjData(m)
     rng = np.random.default_rng(0)
     for _ in range(20):
@@ -190,13 +190,6 @@ def test_model_names_keyframe_masses_and_gains(robot):
     assert np.allclose(m.actuator_gainprm[:, 0], robot.kp)
     assert np.allclose(-m.actuator_biasprm[:, 2], robot.kv)
     assert np.allclose(m.actuator_forcerange[:, 1], robot.force_limits)
-
-
-def test_a_model_without_a_robot_is_refused():
-    spec = mujoco.MjSpec()
-    spec.worldbody.add_geom(size=[0.1, 0, 0])
-    with pytest.raises(ValueError, match="names no robot"):
-        robot_of_model(spec.compile())
 
 
 def test_kinematics_plans_for_the_robot_it_is_given():
@@ -380,7 +373,7 @@ def test_scenario_selects_its_robot():
     # the goal pose is the UR3's forward kinematics of goal.q
     assert np.allclose(sc.goal.matrix(), fk_flange(sc.goal_q, UR3.dh), atol=1e-12)
     scene = build_scene(sc)
-    assert robot_of_model(scene.model) is UR3
+    assert _text(scene.model, ROBOT_TEXT) == "ur3"
     assert scenario_from_dict({**_doc(), "robot": "ur5"}).robot_description is UR5
     d = _doc()
     del d["robot"]
@@ -490,7 +483,7 @@ def test_a_seven_joint_robot_runs_through_everything(monkeypatch, tmp_path):
     seven = _seven_joint_robot()
     monkeypatch.setitem(ROBOTS, "seven", seven)
     m = robot_spec(seven).compile()
-    assert m.nu == m.njnt == 7 and robot_of_model(m) is seven
+    assert m.nu == m.njnt == 7 and _text(m, ROBOT_TEXT) == "seven"
     kin = Kinematics(m, seven)
     rng = np.random.default_rng(3)
     for _ in range(10):

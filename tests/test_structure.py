@@ -210,9 +210,7 @@ CONSTANT_HOMES = {
     "TIE": ("apf_mj.fields.base", ("_TIE",)),
 }
 #: Modules that still define a constant's old copy: their owners import it next (issue 21).
-KNOWN_CONSTANT_COPIES = {
-    ("apf_mj.planners.apf", "_TIE"),
-}
+KNOWN_CONSTANT_COPIES: set[tuple[str, str]] = set()
 
 
 def _module_level_names(tree: ast.Module) -> dict[str, int]:
@@ -259,19 +257,7 @@ def test_each_shared_constant_has_one_home():
 
 #: Files (or folders, ending in "/") whose functions above the threshold have no reason yet:
 #: (issue 21: being split) as pyproject.toml's per-file-ignores, or their owners add it next.
-COMPLEXITY_COMMENT_PENDING = (
-    "apf_mj/episode.py",
-    "apf_mj/episode/",
-    "apf_mj/scenario.py",
-    "apf_mj/sweep/file.py",
-    "apf_mj/sweep/backends.py",
-    "apf_mj/readers/",
-    # others' files, the comment to come: bench.run_bench, paths.Path3.from_waypoints and
-    # from_csv, planners.apf.APFPlanner.step
-    "apf_mj/bench.py",
-    "apf_mj/paths.py",
-    "apf_mj/planners/apf.py",
-)
+COMPLEXITY_COMMENT_PENDING = ()
 #: Above this (McCabe) complexity a function carries a ``# complexity N: why`` comment.
 COMPLEXITY_NOTE = 12
 
@@ -320,11 +306,11 @@ def test_complex_functions_say_why_they_stay():
     ],
 )
 def test_every_planner_has_the_planner_interface(overrides, sphere_scene):
-    from apf_mj.planners import Planner, make_planner
+    from apf_mj.planners import Planner, Problem, make_planner
     from apf_mj.scenario import load_scenario
 
     sc = load_scenario("paper_sphere", overrides)
-    p = make_planner(sphere_scene.model, sc.obstacles, sc.goal, sc.planner)
+    p = make_planner(Problem.from_scenario(sc, sphere_scene))
     assert isinstance(p, Planner)
     p.reset(sc.start_configurations()[0])
     info = p.step()

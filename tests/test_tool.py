@@ -15,7 +15,7 @@ from apf_mj.pose import Pose
 from apf_mj.robots import UR5, Tool
 from apf_mj.robots.dh import fk_flange
 from apf_mj.robots.ik import ik_all
-from apf_mj.robots.mjcf import robot_of_model, robot_spec
+from apf_mj.robots.mjcf import TOOL_TEXT, _text, robot_spec
 from apf_mj.scenario import load_scenario, scenario_from_dict
 from apf_mj.scene import build_scene
 
@@ -27,7 +27,7 @@ def test_the_tcp_is_the_tool_tip_and_its_jacobian_is_the_tips():
     model names its tool, and the TCP Jacobian equals finite differences of the TCP."""
     robot = UR5.with_tool(TOOL)
     m = robot_spec(robot).compile()
-    assert robot_of_model(m) == robot
+    assert [float(x) for x in _text(m, TOOL_TEXT).split()] == [TOOL.length, TOOL.radius]
     kin = Kinematics(m, robot)
     rng = np.random.default_rng(1)
     for _ in range(5):

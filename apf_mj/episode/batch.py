@@ -258,6 +258,19 @@ def _targets(episodes: list[Episode], running: list[int], settling: dict[int, in
             planning.append(k)
         else:
             out[k] = None
+    _step_planners(episodes, planning, rows, out)
+    for k in planning:  # a step that ended the episode: a reached one settles first
+        if out[k] is None:
+            n = episodes[k].settle_ticks()
+            if n > 0:
+                settling[k] = n
+                out[k] = _planner(episodes[k]).q
+    return [(k, out[k]) for k in running]
+
+
+def _step_planners(episodes: list[Episode], planning: list[int], rows: dict, out: dict) -> None:
+    """The planner steps of the episodes ``planning``: each stack's in one call, the others one
+    by one; each episode's target (or None) into ``out``."""
     by_stack: dict[int, tuple] = {}  # id(stack) -> (stack, [episode], [row])
     for k in planning:
         if k in rows:
@@ -276,13 +289,6 @@ def _targets(episodes: list[Episode], running: list[int], settling: dict[int, in
             t0 = time.perf_counter_ns()
             info = _planner(episodes[k]).step()
             out[k] = episodes[k].take_step(info, time.perf_counter_ns() - t0)
-    for k in planning:  # a step that ended the episode: a reached one settles first
-        if out[k] is None:
-            n = episodes[k].settle_ticks()
-            if n > 0:
-                settling[k] = n
-                out[k] = _planner(episodes[k]).q
-    return [(k, out[k]) for k in running]
 
 
 def _after_tick(ep: Episode, k: int, target, settling: dict[int, int], measured) -> bool:

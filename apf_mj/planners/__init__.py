@@ -15,10 +15,8 @@ All share :class:`StepInfo` and the local-minimum detector (:mod:`apf_mj.local_m
 from __future__ import annotations
 
 import importlib
-from typing import Any
 
-from ..errors import ApfMjValueError
-from ..settings import SimulationSettings
+from ..errors import ApfMjTypeError, ApfMjValueError
 from .base import Planner, PlannerField, StepInfo, field_table
 from .problem import Problem
 from .registry import ALGORITHMS, PLANNERS
@@ -35,7 +33,7 @@ __all__ = [
 ]
 
 
-def make_planner(problem: Problem | Any, *legacy: Any, **legacy_kw: Any) -> Planner:
+def make_planner(problem: Problem) -> Planner:
     """The planner ``problem.settings.algorithm`` names in the registry
     (:data:`~apf_mj.planners.registry.PLANNERS`: "module:attribute", imported now), built from
     ``problem``.
@@ -44,9 +42,10 @@ def make_planner(problem: Problem | Any, *legacy: Any, **legacy_kw: Any) -> Plan
         ApfMjValueError: the algorithm is not in the registry.
     """
     if not isinstance(problem, Problem):
-        problem = _legacy_problem(problem, *legacy, **legacy_kw)
-    elif legacy or legacy_kw:
-        raise TypeError("make_planner(problem) takes the Problem only")
+        raise ApfMjTypeError(
+            f"make_planner: expected a Problem (apf_mj.planners.Problem), got "
+            f"{type(problem).__name__}"
+        )
     algorithm = problem.settings.algorithm
     entry = PLANNERS.get(algorithm)
     if entry is None:
@@ -56,25 +55,3 @@ def make_planner(problem: Problem | Any, *legacy: Any, **legacy_kw: Any) -> Plan
     module, _, attr = entry.partition(":")
     factory = getattr(importlib.import_module(module), attr)
     return factory(problem)
-
-
-# legacy form: removed when the engine switches (issue 21)
-def _legacy_problem(
-    model,
-    obstacles,
-    goal,
-    settings,
-    control_period: float = SimulationSettings.control_period,
-) -> Problem:
-    """``make_planner(model, obstacles, goal, settings, control_period)``: the robot the model
-    names (:func:`apf_mj.robots.mjcf.robot_of_model`)."""
-    from ..robots.mjcf import robot_of_model
-
-    return Problem(
-        robot=robot_of_model(model),
-        obstacles=tuple(obstacles),
-        goal=goal,
-        settings=settings,
-        control_period=control_period,
-        model=model,
-    )

@@ -77,7 +77,7 @@ import numpy as np
 from ..attraction import attraction
 from ..checks import check_vector
 from ..clearance import CapsuleSamples
-from ..fields import MIN_CLEARANCE
+from ..fields import MIN_CLEARANCE, TIE
 from ..joint_limits import joint_limit_torque, null_space_project
 from ..local_minimum import LocalMinimumDetector
 from ..rotations import quat_angle
@@ -86,8 +86,6 @@ from .base import StepInfo, field_table
 from .problem import Problem
 
 __all__ = ["APFPlanner"]
-
-_TIE = 1e-9  # [m] samples this close to a link's nearest one count as tied
 
 
 class APFPlanner:
@@ -202,11 +200,11 @@ class APFPlanner:
             if self._counts[fi]:
                 min_clear = min(min_clear, float(clear.min()))
             per_link = np.append(clear, np.inf)[smp.link_index]  # (njoints, width)
-            # The first sample within _TIE of the link's minimum: samples along a capsule
+            # The first sample within TIE of the link's minimum: samples along a capsule
             # parallel to a surface tie, and a tolerance keeps the choice from hanging on
             # rounding (FastAPFPlanner breaks ties the same way).
             low = per_link.min(axis=1)
-            j = np.argmax(per_link <= (low + _TIE)[:, None], axis=1)
+            j = np.argmax(per_link <= (low + TIE)[:, None], axis=1)
             best = per_link[self._links - 1, j]
             vel = self._velocity[fi]
             moving = self._moving[fi]
@@ -244,6 +242,8 @@ class APFPlanner:
             min_clear,
         )
 
+    # complexity 17: the numpy reference reads as the paper's step (Eqs. 8-17, the escape) in
+    # order, one branch per term; the compiled twin (kernels/step.py) is held to it.
     def step(self) -> StepInfo:
         """One planner step from the current q; advances it and returns what happened."""
         s = self.settings

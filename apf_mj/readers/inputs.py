@@ -58,6 +58,8 @@ def _kind(mode: int) -> str:
     return "not a regular file"
 
 
+# complexity 15: one refusal per way a path can fail to be a bounded regular file (its own
+# line each: the messages name the case); split, the open-and-check sequence would scatter.
 def read_input_bytes(
     path: str | os.PathLike,
     *,

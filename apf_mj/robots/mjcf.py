@@ -15,8 +15,9 @@ Collision geometry (the paper's "poly-articulated cylinders") is the robot's cap
 masses, joint ranges and servo gains are the robot's (:mod:`apf_mj.robots`, README "Robots").
 What a frame shows are the visual geoms (group 2: no contacts, no mass) of the robot's family
 style, :mod:`apf_mj.robots.visuals` (joint housings, tubes, base, tool). The model
-names its robot in a custom text element (:data:`ROBOT_TEXT`), so :func:`robot_of_model` (and
-:class:`~apf_mj.kinematics.Kinematics`) find the description of any scene built on it.
+names its robot (and its tool) in custom text elements (:data:`ROBOT_TEXT`, :data:`TOOL_TEXT`),
+for whoever reads the file; nothing reads the robot back from them: the planners and
+:class:`~apf_mj.kinematics.Kinematics` are handed their :class:`~apf_mj.robots.Robot`.
 
 ``apf-mj model`` (or ``python -m apf_mj.robots.mjcf``) rewrites ``models/<robot>.xml`` for every
 robot; a test keeps those files in sync.
@@ -30,7 +31,7 @@ import mujoco
 import numpy as np
 
 from ..outputs import write_atomic
-from . import ROBOTS, UR5, Capsule, Robot, Tool, get_robot
+from . import ROBOTS, UR5, Capsule, Robot, get_robot
 from .dh import DHTable
 from .visuals import visual_style
 
@@ -44,7 +45,6 @@ __all__ = [
     "UR5_CAPSULES",
     "Capsule",
     "model_xml",
-    "robot_of_model",
     "robot_spec",
     "ur5_spec",
     "write_model",
@@ -226,29 +226,6 @@ def _add_visuals(spec: mujoco.MjSpec, robot: Robot, bodies, visual) -> None:
 def ur5_spec() -> mujoco.MjSpec:
     """:func:`robot_spec` of the UR5 (the paper's robot)."""
     return robot_spec(UR5)
-
-
-def robot_of_model(model: mujoco.MjModel) -> Robot:
-    """The robot a compiled model was built on (the name in its :data:`ROBOT_TEXT` element),
-    with the tool its :data:`TOOL_TEXT` element describes, if any.
-
-    Raises:
-        ValueError: the model has no such element (it was not built with :func:`robot_spec`),
-            or it names no registered robot.
-    """
-    name = _text(model, ROBOT_TEXT)
-    if name is None:
-        raise ValueError(
-            f"the model names no robot (no <text name={ROBOT_TEXT!r}>); build it with "
-            "apf_mj.robots.mjcf.robot_spec"
-        )
-    if name not in ROBOTS:
-        raise ValueError(f"model names robot {name!r}, not one of {list(ROBOTS)}")
-    tool = _text(model, TOOL_TEXT)
-    if tool is None:
-        return ROBOTS[name]
-    length, radius = (float(x) for x in tool.split())
-    return ROBOTS[name].with_tool(Tool(length, radius))
 
 
 def model_xml(robot: Robot | str = UR5) -> str:
