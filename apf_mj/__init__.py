@@ -212,9 +212,9 @@ def with_settings(scenario: Scenario, overrides: dict[str, _Any]) -> Scenario:
     """
     from dataclasses import fields, replace
 
-    from .checks import as_scenario
     from .checks import overrides as check_overrides
     from .errors import ScenarioError
+    from .readers.scenario import as_scenario
     from .settings import episode_budget_fault, motion_budget_fault
 
     scenario = as_scenario(scenario)

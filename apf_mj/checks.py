@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import os
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn, cast
 
 import numpy as np
@@ -33,12 +31,10 @@ from .errors import ApfMjIndexError, ApfMjTypeError, ApfMjValueError
 
 if TYPE_CHECKING:
     from .robots import Robot
-    from .scenario import Scenario
 
 __all__ = [
     "MAX_POSITION",
     "MIN_QUAT_NORM",
-    "as_scenario",
     "check_index",
     "check_joints",
     "check_number",
@@ -281,26 +277,3 @@ def check_quat(value: Any, what: str) -> tuple[float, float, float, float]:
         s = math.sqrt(sum((x / big) ** 2 for x in q))
         q = tuple((x / big) / s for x in q)
     return cast("tuple[float, float, float, float]", q)
-
-
-def as_scenario(value: Any, what: str = "scenario", overrides=None) -> Scenario:
-    """``value`` as a Scenario: a Scenario itself, or a scenario file or shipped name
-    (:func:`~apf_mj.scenario.load_scenario`, with ``overrides``).
-
-    Raises:
-        ApfMjTypeError: neither a Scenario, nor a path (None, a number, ...).
-        ApfMjValueError: overrides given with a Scenario (they apply to a file).
-        ScenarioError: a file that cannot be read or used.
-    """
-    from .scenario import Scenario, load_scenario
-
-    if isinstance(value, Scenario):
-        if overrides:
-            raise ApfMjValueError(
-                "overrides apply to a scenario file, not to a Scenario (apf_mj.with_settings "
-                f"changes a Scenario's settings), got {shown(overrides)}"
-            )
-        return value
-    if isinstance(value, (str, os.PathLike)):
-        return load_scenario(value if isinstance(value, str) else Path(value), overrides)
-    fail(what, "a Scenario, or a scenario file or shipped scenario name", value, ApfMjTypeError)

@@ -40,8 +40,9 @@ import math
 
 import numpy as np
 
-from .checks import as_scenario, check_index, check_number, check_vector, fail
+from .checks import check_index, check_number, check_vector, fail
 from .errors import ApfMjError, ApfMjTypeError, ApfMjValueError
+from .readers.scenario import as_scenario
 
 __all__ = ["APFPolicy", "ApfTask", "load"]
 

@@ -114,7 +114,7 @@ def _numbered(path: Path, index: int, many: bool) -> Path:
 
 def _load(scenario_or_path, overrides) -> tuple[Scenario, Any]:
     """The scenario, and how its errors name it (the path as given, else its file)."""
-    from .checks import as_scenario
+    from .readers.scenario import as_scenario
     from .scenario import Scenario
 
     scenario = as_scenario(scenario_or_path, "scenario_or_path", overrides)

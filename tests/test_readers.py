@@ -276,14 +276,13 @@ def test_every_reader_imports_first(first):
     the old homes re-export the readers' names."""
     code = (
         f"import {first}\n"
-        "from apf_mj.sweep.file import load_sweep\n"
         "from apf_mj.sweep import load_sweep as b\n"
         "from apf_mj.readers.sweep import load_sweep as c\n"
         "from apf_mj.scenario import load_scenario, scenario_from_dict, parse_angle, Reader\n"
         "from apf_mj.readers.scenario import load_scenario as d\n"
         "import apf_mj\n"
-        "assert load_sweep is b is c and load_scenario is d is apf_mj.load_scenario\n"
-        "print(load_sweep('sweep_sphere').name)\n"
+        "assert b is c and load_scenario is d is apf_mj.load_scenario\n"
+        "print(b('sweep_sphere').name)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr

@@ -126,17 +126,7 @@ def _all_imports(path: Path, name: str, modules: dict[str, Path]) -> dict[str, i
 
 #: Imports (importer, imported) left out of the cycle test until their cycle is broken; each
 #: names the cycle it closes.
-KNOWN_CYCLE_EDGES = {
-    # being broken in issue 21 (readers): scenario <-> paths <-> motion
-    ("apf_mj.paths", "apf_mj.scenario"),
-    # scenario <-> checks (pose -> checks too): checks.as_scenario imports scenario in a function
-    ("apf_mj.checks", "apf_mj.scenario"),
-    # sweep.results -> sweep.rows -> sweep.file -> sweep.results: results imports the rows'
-    # column types and provenance columns in functions (rows.py and file.py are being split)
-    ("apf_mj.sweep.results", "apf_mj.sweep.rows"),
-    # sweep.file <-> readers.sweep: the reader imports the sweep's dataclasses in a function
-    ("apf_mj.readers.sweep", "apf_mj.sweep.file"),
-}
+KNOWN_CYCLE_EDGES: set[tuple[str, str]] = set()  # none: every cycle is broken
 
 
 def _find_cycle(graph: dict[str, dict[str, int]]) -> list[str] | None:

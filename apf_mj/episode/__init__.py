@@ -30,9 +30,10 @@ episodes in lockstep) and its products (:mod:`.result`) are this package's modul
 
 from __future__ import annotations
 
-from ..checks import as_scenario, check_index, check_joints, check_number, fail
+from ..checks import check_index, check_joints, check_number, fail
 from ..errors import ApfMjTypeError, ApfMjValueError
 from ..motion import Motion
+from ..readers.scenario import as_scenario
 from ..scenario import Scenario
 from ..scene import Scene
 from .engine import Contacts, Episode

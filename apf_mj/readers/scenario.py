@@ -17,13 +17,16 @@ line prints that one line and exits with code 2. This reader also builds the pat
 from __future__ import annotations
 
 import math
+import os
 import re
 from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
 
+from ..checks import fail, shown
 from ..checks import overrides as check_overrides
+from ..errors import ApfMjTypeError, ApfMjValueError
 from ..motion import obstacle_at
 from ..obstacles import KINDS, Obstacle, Param
 from ..obstacles.base import MAX_COORDINATE
@@ -54,6 +57,7 @@ __all__ = [
     "START",
     "TOOL",
     "TOP",
+    "as_scenario",
     "load_scenario",
     "scenario_from_dict",
 ]
@@ -419,3 +423,24 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> 
     overrides = check_overrides(overrides)
     p = resolve_path(path)
     return scenario_from_dict(apply_overrides(read_toml(p), overrides, p), p)
+
+
+def as_scenario(value: Any, what: str = "scenario", overrides=None) -> Scenario:
+    """``value`` as a Scenario: a Scenario itself, or a scenario file or shipped name
+    (:func:`load_scenario`, with ``overrides``).
+
+    Raises:
+        ApfMjTypeError: neither a Scenario, nor a path (None, a number, ...).
+        ApfMjValueError: overrides given with a Scenario (they apply to a file).
+        ScenarioError: a file that cannot be read or used.
+    """
+    if isinstance(value, Scenario):
+        if overrides:
+            raise ApfMjValueError(
+                "overrides apply to a scenario file, not to a Scenario (apf_mj.with_settings "
+                f"changes a Scenario's settings), got {shown(overrides)}"
+            )
+        return value
+    if isinstance(value, (str, os.PathLike)):
+        return load_scenario(value if isinstance(value, str) else Path(value), overrides)
+    fail(what, "a Scenario, or a scenario file or shipped scenario name", value, ApfMjTypeError)

@@ -30,9 +30,10 @@ One concept per module:
 
 from __future__ import annotations
 
+from ..readers.sweep import BETWEEN, MAX_OFFSET, MAX_VARIANTS, load_sweep
 from .backends import _check_address, run_task
 from .export import export_sorted, read_episodes
-from .file import BETWEEN, MAX_OFFSET, MAX_VARIANTS, ObstacleRanges, Range, Sweep, load_sweep
+from .file import ObstacleRanges, Range, Sweep
 from .problems import problem
 from .results import read_rows
 from .rows import ROW_KEY, TIMING_COLUMNS, WORKER_DIED, column_types, columns, error_rows

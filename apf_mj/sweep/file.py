@@ -8,26 +8,29 @@ here as before); this module holds the data and what drawing needs of it (:func:
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from ..errors import ApfMjValueError
-from ..readers.sweep import BETWEEN, MAX_OFFSET, MAX_VARIANTS, load_sweep
 from ..scenario import Scenario
-from .results import fingerprint as _fingerprint
 
 __all__ = [
-    "BETWEEN",
-    "MAX_OFFSET",
-    "MAX_VARIANTS",
     "ObstacleRanges",
     "Range",
     "Sweep",
-    "load_sweep",
     "variant_label",
 ]
+
+
+def fingerprint(definition: dict) -> str:
+    """SHA-256 of a definition's canonical JSON (sorted keys; TOML dates as strings): a
+    sweep's, and a results folder's (:mod:`apf_mj.sweep.results`)."""
+    text = json.dumps(definition, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -121,7 +124,7 @@ class Sweep:
 
     @property
     def fingerprint(self) -> str:
-        return _fingerprint(self.definition())
+        return fingerprint(self.definition())
 
     def with_seed(self, seed: int) -> Sweep:
         """The same sweep with another ``seed`` (other problems: a held-out set of the same

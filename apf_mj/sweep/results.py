@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import csv
 import errno
-import hashlib
 import json
 import math
 import os
@@ -55,6 +54,7 @@ import numpy as np
 from ..episode import OUTCOMES
 from ..errors import ApfMjError, ApfMjTypeError
 from ..outputs import check_output, open_append, open_read, resolve_folder, write_atomic
+from .file import fingerprint
 
 __all__ = [
     "ALL_OUTCOMES",
@@ -115,12 +115,6 @@ def _line(cells: list[str]) -> str:
 def format_rows(rows: list[dict], columns: list[str]) -> bytes:
     """Rows as CSV lines (UTF-8, ``\\n``), columns in order, missing keys empty."""
     return "".join(_line([clean_cell(r.get(k)) for k in columns]) for r in rows).encode()
-
-
-def fingerprint(definition: dict) -> str:
-    """SHA-256 of a definition's canonical JSON (sorted keys; TOML dates as strings)."""
-    text = json.dumps(definition, sort_keys=True, separators=(",", ":"), default=str)
-    return hashlib.sha256(text.encode()).hexdigest()
 
 
 # ---------------------------------------------------------------------------------------------

@@ -12,8 +12,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..errors import ApfMjError
+from ..readers.sweep import load_sweep
 from .backends import Done, process_backend, ray_backend, serial_backend
-from .file import Sweep, load_sweep
+from .file import Sweep
 from .problems import problem
 from .results import ALL_OUTCOMES, CSV_NAME, FORMAT, ResultsFolder
 from .rows import PROVENANCE_COLUMNS, WORKER_DIED, columns, sweep_cells

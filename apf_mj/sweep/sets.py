@@ -95,7 +95,7 @@ def is_sweep_set(path: str | Path) -> bool:
 
 def load_sweep_set(path: str | Path) -> SweepSet:
     """Read and check a sweep set file; every part must load as a sweep."""
-    from .file import load_sweep
+    from ..readers.sweep import load_sweep
 
     p = resolve_path(path)
     data = read_toml(p)
@@ -137,7 +137,7 @@ def record_set(path, out) -> tuple[Path, list[dict]]:
     """Check the sweep set ``path`` and record it in ``out/sweep_set.json`` (``out`` made
     where it is missing): (the folder, its parts as {"name", "path"}), for
     :func:`~apf_mj.sweep.run.run_sweep_set` to run each part into :func:`part_folder`."""
-    from .file import load_sweep
+    from ..readers.sweep import load_sweep
 
     sweep_set = load_sweep_set(path)
     out = resolve_folder(out)
