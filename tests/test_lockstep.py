@@ -15,10 +15,10 @@ from apf_mj.sweep import backends, load_sweep
 from apf_mj.sweep.rows import TIMING_COLUMNS
 
 SWEEPS_FAST = ["sweep_gantry"]
-SWEEPS_ALL = sorted(
+SWEEPS_ALL = sorted(  # the sweep sets (a "parts" list) aside: their parts are listed themselves
     p.stem
     for p in SCENARIO_DIR.glob("sweep_*.toml")
-    if p.stem not in ("sweep_robots",)  # a set of parts: its parts are listed themselves
+    if not any(line.startswith("parts") for line in p.read_text().splitlines())
 )
 
 
