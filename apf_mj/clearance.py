@@ -127,6 +127,30 @@ class CompiledClearance:
         a, b = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
         return float(capsule_distance(f["kind"], prm, a, b, float(radius)))
 
+    def exact_rows(self, ends, radii, js, obstacles_then, obstacles_now) -> np.ndarray:
+        """:meth:`exact` of many capsules at once (one compiled call): axes ``ends`` (k, 2, 3),
+        radii (k,), obstacle indices js (k,), each row's obstacles where they were then
+        (``obstacles_then[k]``; those that are ``obstacles_now``'s use the packed fields)."""
+        from .kernels.batch import capsule_distance_rows
+
+        k = len(js)
+        prms = np.empty((k, self._fields["prm"].shape[1]))
+        for r in range(k):
+            j = int(js[r])
+            o = obstacles_then[r][j]
+            if o is obstacles_now[j]:
+                prms[r] = self._fields["prm"][j]
+            else:
+                packed = np.asarray(o.pack(), dtype=float)
+                prms[r] = 0.0
+                prms[r, : packed.size] = packed
+        out = np.empty(k)
+        a = np.ascontiguousarray(ends[:, 0])
+        b = np.ascontiguousarray(ends[:, 1])
+        kinds = self._fields["kind"][np.asarray(js, dtype=int)]
+        capsule_distance_rows(kinds, prms, a, b, np.asarray(radii, dtype=float), out)
+        return out
+
 
 #: Candidates of the exact search evaluated at a time (ClearanceMonitor._exact_search).
 _CHUNK = 32
@@ -167,6 +191,7 @@ class ClearanceMonitor:
     def reset(self) -> None:
         self._obs: list[tuple] = []  # the obstacles where they were, per configuration
         self._qs: list[np.ndarray] = []
+        self._frames: list = []  # the capsules' frames per configuration, or None
         self._bounds: list[np.ndarray] = []
         self._result: tuple[float, str, int] | None = None
 
@@ -182,16 +207,19 @@ class ClearanceMonitor:
             axis=1,
         )
 
-    def update(self, q, per_cap=None) -> float:
+    def update(self, q, per_cap=None, frames=None) -> float:
         """Account for configuration q [rad]; returns its sampled minimum clearance [m].
         ``per_cap``: :meth:`per_capsule` at q, computed already (the lockstep engine computes
-        it for many episodes in one call)."""
+        it for many episodes in one call); ``frames``: the capsules' frames at q
+        (:meth:`~apf_mj.kinematics.Kinematics.capsule_frames`, where the caller's kinematics
+        is at q), kept so that the exact search needs no kinematics again."""
         if not self.obstacles:
             return np.inf
         if per_cap is None:
             per_cap = self.per_capsule(q)
         self._obs.append(self.obstacles)
         self._qs.append(np.array(q, dtype=float))
+        self._frames.append(frames)
         self._bounds.append(per_cap - self.samples.half_spacing[:, None])
         self._result = None
         return float(per_cap.min())
@@ -213,6 +241,12 @@ class ClearanceMonitor:
         bounds = np.stack(self._bounds)  # (T, ncap, nobs)
         flat = bounds.ravel()
         order = np.argsort(flat, kind="stable")
+        frames = None
+        if all(f is not None for f in self._frames):  # every configuration's capsule frames
+            frames = (
+                np.stack([f[0] for f in self._frames]),
+                np.stack([f[1] for f in self._frames]),
+            )
         segments: dict[int, np.ndarray] = {}  # configuration -> its capsules' axes
         start = 0
         while start < len(order) and flat[order[start]] < best:
@@ -220,11 +254,14 @@ class ClearanceMonitor:
             chunk = chunk[flat[chunk] < best]
             start += _CHUNK
             t, i, j = np.unravel_index(chunk, bounds.shape)
-            for tk in t:
-                if tk not in segments:
-                    self.kin.update(self._qs[tk])
-                    segments[tk] = self.kin.capsule_segments()
-            ends = np.array([segments[tk][ik] for tk, ik in zip(t, i)])
+            if frames is not None:
+                ends = self.kin.segments_from_frames(frames[0][t, i], frames[1][t, i], i)
+            else:
+                for tk in t:
+                    if tk not in segments:
+                        self.kin.update(self._qs[tk])
+                        segments[tk] = self.kin.capsule_segments()
+                ends = np.array([segments[tk][ik] for tk, ik in zip(t, i)])
             d = self._exact_many(t, i, j, ends)
             for k in range(len(chunk)):
                 if flat[chunk[k]] >= best:
@@ -236,6 +273,10 @@ class ClearanceMonitor:
     def _exact_many(self, t, i, j, ends) -> np.ndarray:
         """Exact clearances [m] of capsules ``i`` (axes ``ends``: (k, 2, 3)) of configurations
         ``t`` to obstacles ``j`` where they were then."""
+        if self._fast is not None:
+            return self._fast.exact_rows(
+                ends, self.kin.capsule_radius[i], j, [self._obs[tk] for tk in t], self.obstacles
+            )
         out = np.empty(len(t))
         for k in range(len(t)):
             o = self._obs[t[k]][j[k]]

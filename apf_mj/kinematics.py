@@ -136,10 +136,21 @@ class Kinematics:
 
     def capsule_segments(self) -> np.ndarray:
         """World end points [m] of every link capsule's axis, shape (ncapsules, 2, 3)."""
+        return self.segments_from_frames(*self.capsule_frames())
+
+    def capsule_frames(self) -> tuple[np.ndarray, np.ndarray]:
+        """The capsules' frames: centres [m] (ncapsules, 3) and rotations (ncapsules, 9), copies
+        (a clearance monitor keeps them per configuration: :meth:`segments_from_frames`)."""
         g = self._cap_geom
-        centre = self.data.geom_xpos[g]
-        axis = self.data.geom_xmat[g].reshape(-1, 3, 3)[:, :, 2]
-        half = self._cap_half[:, None] * axis
+        return self.data.geom_xpos[g], self.data.geom_xmat[g]
+
+    def segments_from_frames(self, centre, xmat, capsules=None) -> np.ndarray:
+        """Axis end points [m] (k, 2, 3) of capsules ``capsules`` (default: every one, in
+        order) with frames ``centre`` (k, 3) and ``xmat`` (k, 9): :meth:`capsule_segments`'s
+        arithmetic, for frames kept from other configurations."""
+        half_length = self._cap_half if capsules is None else self._cap_half[capsules]
+        axis = np.asarray(xmat).reshape(-1, 3, 3)[:, :, 2]
+        half = half_length[:, None] * axis
         return np.stack([centre - half, centre + half], axis=1)
 
     def capsule_ends_local(self) -> np.ndarray:

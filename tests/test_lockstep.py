@@ -27,9 +27,9 @@ def _rows(sweep, tasks, *, lockstep: bool, monkeypatch) -> tuple[list[dict], dic
     calls = {"n": 0, "stack": 0}
     real = batch_mod._Lockstep.step
 
-    def counted(self, episodes, targets):
+    def counted(self, *args):
         calls["n"] += 1
-        return real(self, episodes, targets)
+        return real(self, *args)
 
     monkeypatch.setattr(batch_mod._Lockstep, "step", counted)
     real_stack = PlannerStack.step

@@ -109,17 +109,27 @@ class _Lockstep:
         self.models = [m] * n
         self._n = n
 
-    def step(self, episodes: list[Episode], targets: list) -> tuple[np.ndarray, list]:
-        """One tick of physics for ``episodes`` toward ``targets``; each episode's data gets the
-        tick's final state (and its monitor the tick's sampled clearances). Returns, per
-        episode, whether the tick was exact (module docstring; False: the episode must be run
-        again by the single-episode engine), and its (tracking error, joint speed)."""
+    def start(self, episodes: list[Episode]) -> None:
+        """The episodes' states after their start (their data, once): the lockstep carries each
+        episode's state from tick to tick in :attr:`cur` (rows: the episodes' indices)."""
+        self.cur = np.zeros((len(episodes), self.nstate))
+        for k, ep in enumerate(episodes):
+            mujoco.mj_getState(self.model, ep.data, self.cur[k], _SPEC)
+
+    def step(self, ks: list[int], episodes: list[Episode], targets: list) -> tuple[list, list]:
+        """One tick of physics for ``episodes`` (their indices ``ks`` in :attr:`cur`) toward
+        ``targets``. Each exact episode's data gets the tick's time and measured joints (what
+        the observers and the result read; the full state stays in :attr:`cur`), and its
+        monitor the tick's sampled clearances. Returns, per episode, whether the tick was exact
+        (module docstring; False: the episode must be run again by the single-episode
+        engine), and its (tracking error, joint speed)."""
         n = len(episodes)
         self._grow(n)
-        for j, (ep, target) in enumerate(zip(episodes, targets)):
-            mujoco.mj_getState(self.model, ep.data, self.state0[j], _SPEC)
-            self.ctrl[j, :, :] = target
+        idx = np.asarray(ks)
         state0, states, sensors = self.state0[:n], self.states[:n], self.sensors[:n]
+        state0[:] = self.cur[idx]
+        target = np.asarray(targets)
+        self.ctrl[:n] = target[:, None, :]
         self.runner.rollout(
             self.models[:n],
             [self.data],
@@ -133,28 +143,44 @@ class _Lockstep:
             sensordata=sensors,
             chunk_size=None,
         )
-        exact = ~np.any(sensors[:, :, self.sensor_adr] != 0.0, axis=(1, 2))
-        # the time after every step: a reset (a MuJoCo warning) sets it back to 0
-        t = state0[:, 0:1] + self.dt * np.arange(1, self.substeps + 1)
-        exact &= np.all(np.abs(states[:, :, 0] - t) <= 1e-9 + 1e-12 * np.abs(t), axis=1)
-        if self.limit_qadr.size:
-            q = states[:, :, 1 + self.limit_qadr]  # the state: time, then qpos
-            exact &= np.all((q > self.lo) & (q < self.hi), axis=(1, 2))
         final = states[:, -1, :]
-        q = final[:, 1 + self.qadr]
+        exact = self._exact(state0, states, sensors)
+        self.cur[idx[exact]] = final[exact]
+        q = final[:, 1 + self.qadr]  # the state: time, then qpos
         # the divergence check's two reductions, for all at once (the same per row)
-        err = np.abs(np.asarray(targets) - q).max(axis=1)
-        speed = np.abs(final[:, self.vslice]).max(axis=1)
+        err = np.abs(target - q).max(axis=1).tolist()
+        speed = np.abs(final[:, self.vslice]).max(axis=1).tolist()
         per_cap = self._clearances(q)
-        measured = []
+        times = final[:, 0].tolist()
         for j, ep in enumerate(episodes):
-            measured.append((float(err[j]), float(speed[j])))
             if exact[j]:
-                mujoco.mj_setState(self.model, ep.data, final[j], _SPEC)
-                ep.data.ctrl[:] = targets[j]
+                data = ep.data
+                data.time = times[j]
+                data.qpos[ep.adr] = q[j]
                 if per_cap is not None:
-                    ep.clearance.pending = per_cap[j].copy()
-        return exact, measured
+                    ep.clearance.pending = per_cap[j]  # (a new array every tick)
+        return exact.tolist(), list(zip(err, speed))
+
+    def _exact(self, state0, states, sensors) -> np.ndarray:
+        """Per episode, whether its tick was exact: no contact counted after any physics step,
+        no state reset (a MuJoCo warning sets the time back to 0), no joint within its limit
+        margin. The whole batch is checked at once first (the common case: all exact)."""
+        n = len(state0)
+        exact = np.ones(n, dtype=bool)
+        found = sensors[:, :, self.sensor_adr]
+        if found.any():
+            exact &= ~found.any(axis=(1, 2))
+        expected = state0[:, 0] + self.substeps * self.dt
+        t_end = states[:, -1, 0]
+        late = np.abs(t_end - expected) > 1e-9 + 1e-12 * np.abs(expected)
+        if late.any():
+            exact &= ~late
+        if self.limit_qadr.size:
+            q = states[:, :, 1 + self.limit_qadr]
+            inside = (q > self.lo) & (q < self.hi)
+            if not inside.all():
+                exact &= inside.all(axis=(1, 2))
+        return exact
 
     def _clearances(self, q: np.ndarray):
         """The sampled clearances (N, ncap, nobs) at the rows of q, or None (not shared)."""
@@ -194,6 +220,7 @@ def run_lockstep(episodes: list[Episode], starts: list) -> list[EpisodeResult]:
             first.scene.sensor_addresses(),
         )
         lock.share_clearance([episodes[k] for k in running])
+        lock.start(episodes)
         settling: dict[int, int] = {}  # episode -> settle ticks left
         rows = _planner_stacks(episodes, running)
         while running:
@@ -206,7 +233,7 @@ def run_lockstep(episodes: list[Episode], starts: list) -> list[EpisodeResult]:
                     targets.append(target)
             if not ticking:
                 break
-            exact, measured = lock.step([episodes[k] for k in ticking], targets)
+            exact, measured = lock.step(ticking, [episodes[k] for k in ticking], targets)
             running = []
             for k, target, ok, m in zip(ticking, targets, exact, measured):
                 if not ok:

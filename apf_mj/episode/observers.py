@@ -163,7 +163,7 @@ class Clearance:
     def observe(self, ep: Episode, target, tracked: bool) -> None:
         for i in self.world.moving:  # the clearance to the obstacles where they are now
             self.monitor.set_obstacle(i, self.world.obstacle(i, ep.t))
-        self.last = self.monitor.update(ep.q, self.pending)
+        self.last = self.monitor.update(ep.q, self.pending, ep.kin.capsule_frames())
         self.pending = None
 
     @property

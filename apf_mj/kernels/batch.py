@@ -6,9 +6,10 @@ from __future__ import annotations
 
 from . import njit
 from .clearance import sampled_clearance
+from .geometry import capsule_distance
 from .step import apf_step
 
-__all__ = ["apf_step_rows", "sampled_clearance_rows"]
+__all__ = ["apf_step_rows", "capsule_distance_rows", "sampled_clearance_rows"]
 
 
 @njit
@@ -42,3 +43,11 @@ def apf_step_rows(
             state[i : i + 1],
             (meta[i : i + 1], qs[i], steps[i], sums[i]),
         )
+
+
+@njit
+def capsule_distance_rows(kinds, prms, p0s, p1s, radii, out):
+    """:func:`~apf_mj.kernels.geometry.capsule_distance` of each row: the capsule (p0s[k],
+    p1s[k], radii[k]) to the obstacle of kind kinds[k] with parameters prms[k], into out[k]."""
+    for k in range(out.shape[0]):
+        out[k] = capsule_distance(kinds[k], prms[k], p0s[k], p1s[k], radii[k])

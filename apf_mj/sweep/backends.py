@@ -240,7 +240,8 @@ def _run_pending(pending: list) -> None:
     for items in groups.values():
         try:
             results = run_lockstep([ep for _, ep, _ in items], [q0 for _, _, q0 in items])
-        except Exception:  # noqa: BLE001 - find the episode that raises: one by one
+        except Exception as exc:  # noqa: BLE001 - find the episode that raises: one by one
+            log.warning(f"lockstep: {type(exc).__name__}: {exc}; running its episodes one by one")
             for row, ep, q0 in items:
                 again = type(ep)(
                     ep.scenario, start_index=ep.start_index, mode=ep.mode, scene=ep.scene
