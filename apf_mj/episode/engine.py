@@ -142,13 +142,15 @@ class Episode:
         self._timings: list[int] = []
         self._t_tick = 0.0  # the time of the tick being planned
         self._stopped = False  # on_tick returned False
+        self._observers: list | None = None
 
     # ---- the observers --------------------------------------------------------------------
     def observers(self) -> list:
         """The observers, in the order they see each tick (the clearance first)."""
-        out: list = [self.clearance, self.divergence, self.path]
-        out += [o for o in (self.tracking, self.recorder) if o is not None]
-        return out
+        if self._observers is None:
+            out: list = [self.clearance, self.divergence, self.path]
+            self._observers = out + [o for o in (self.tracking, self.recorder) if o is not None]
+        return self._observers
 
     def observe(self, target, tracked: bool = False) -> None:
         """The measured state of the tick to every observer, then ``on_tick``. ``tracked``:
