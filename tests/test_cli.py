@@ -146,6 +146,7 @@ def test_render_does_not_overwrite_the_demos_video(tmp_path, monkeypatch):
     ]
 
 
+@pytest.mark.slow  # a system test: the render command in a subprocess (GL, a video)
 def test_cli_render_names_and_describes_its_video(tmp_path):
     gl_or_skip()
     done = subprocess.run(  # a subprocess: no GL context in this one (see tests/_gl.py)

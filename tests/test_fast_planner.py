@@ -96,7 +96,11 @@ def test_every_step_equals_the_reference(name, overrides, start):
     assert ref.local_minima == fast.local_minima and ref.escapes == fast.escapes
 
 
-@pytest.mark.parametrize("name", ["paper_sphere", "paper_gantry", "paper_table4"])
+@pytest.mark.parametrize(
+    "name",
+    # table4: every start of the paper's seven, whole episodes (a system test, slow)
+    ["paper_sphere", "paper_gantry", pytest.param("paper_table4", marks=pytest.mark.slow)],
+)
 def test_whole_episodes_agree(name):
     """Left to run on their own, both give the same episodes on the paper's scenarios."""
     for i in range(len(load_scenario(name).start_configurations())):

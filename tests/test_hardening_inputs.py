@@ -283,6 +283,7 @@ def _apf_mj(*argv: str, cwd: Path) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow  # a system test: five apf-mj commands in subprocesses
 def test_an_invalid_mujoco_gl_stops_only_the_commands_that_render(tmp_path):
     for argv in (["--version"], ["list"], ["check", "paper_sphere"]):
         done = _apf_mj(*argv, cwd=tmp_path)

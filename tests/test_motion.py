@@ -593,6 +593,7 @@ def test_a_moving_sweep_checks_its_ranges(tmp_path):
     assert load_sweep(sweep("delay_low = 0.0\ndelay_high = 2.0\n")).obstacles[0].delay is not None
 
 
+@pytest.mark.slow  # a system test: a whole sweep (12 episodes), then its report
 def test_the_report_tabulates_collisions_against_speed(tmp_path):
     from apf_mj.report import by_speed, write_report
     from apf_mj.sweep import run_sweep

@@ -68,6 +68,7 @@ def _resume_equals_ref(ref, sweep, out, **kw):
     return info
 
 
+@pytest.mark.slow  # a system test: about 20 resumes of a cut results file
 def test_truncation_at_many_offsets_resumes_to_the_same_rows(ref, tmp_path):
     """The torn-last-line case: cut the file at byte offsets all through its last three rows
     (and inside the header), resume, and get the uninterrupted run's rows."""

@@ -140,6 +140,7 @@ def test_problems_depend_on_seed_and_index_only(sweep_file):
     assert c.obstacles != a.obstacles
 
 
+@pytest.mark.slow  # a system test: whole sweeps in a process pool
 def test_rows_identical_across_worker_counts(tmp_path, sweep_file):
     one = run_sweep(sweep_file, tmp_path / "w1", workers=1, progress=False)
     two = run_sweep(sweep_file, tmp_path / "w2", workers=2, progress=False)
@@ -182,6 +183,7 @@ max_steps = 1500
 """
 
 
+@pytest.mark.slow  # a system test: whole sweeps in a process pool
 def test_feasibility_labels_and_guided_rows_identical_across_worker_counts(tmp_path):
     """apf and apf-guided on the gantry: the same rows with 1 and 2 workers (timing columns
     aside), the feasibility label included; the label is the problem's, the same for both
