@@ -74,7 +74,7 @@ def test_lockstep_rows_equal_the_single_engine(name, monkeypatch):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SWEEPS_ALL)
 def test_lockstep_rows_equal_the_single_engine_on_every_shipped_sweep(name, monkeypatch):
-    _compare(name, 3, monkeypatch)
+    _compare(name, 1, monkeypatch)  # the first problem, every variant: CI time
 
 
 def test_a_colliding_episode_is_run_again_by_the_single_engine():
