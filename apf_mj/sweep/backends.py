@@ -7,9 +7,12 @@ A worker holds the sweep itself (handed over once, not re-read from a path that 
 changed), keyed by its fingerprint, with a collision checker, the scenes it compiled, one
 validity checker per scene (for the rows' feasibility labels: :func:`_label`) and the labels it
 computed (a problem's label is the same for every variant, so a worker labels each start once). A
-task that raises is an ``error`` row; a worker that dies loses only the task it was running,
-recorded as an error row (:data:`~apf_mj.sweep.rows.WORKER_DIED`) that the next resume runs
-again. The backends look :func:`run_task` up in this module when they run a task.
+task that raises is an ``error`` row. A local worker runs :data:`BATCH_TASKS` tasks at a time
+(:func:`run_tasks`: their episodes in lockstep, :mod:`apf_mj.episode.batch`); a worker that dies
+makes its batch's tasks suspects, each then run alone (:func:`run_task`), so it loses only the task
+that kills it, recorded as an error row (:data:`~apf_mj.sweep.rows.WORKER_DIED`) that the next
+resume runs again. The backends look :func:`run_tasks` and :func:`run_task` up in this module when
+they run a task.
 
 On Ray the tasks are self-contained: each carries the pickled sweep (with its parsed base
 scenario; robots and obstacles are built from their descriptions, no model or mesh file is
