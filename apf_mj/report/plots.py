@@ -156,15 +156,7 @@ def _success_figure(plt, summary: dict, labels: list[str], where: str, out: Path
     ax.bar(x, rates, yerr=err, capsize=4, color="tab:blue")
     for i, v in enumerate(labels):  # k/n above the interval: what the rate is made of
         top = 100 * summary[v]["success_ci95"][1] if summary[v]["valid"] else 0.0
-        ax.annotate(
-            f"{summary[v]['success']}/{summary[v]['valid']}",
-            (i, min(top, 100.0)),
-            xytext=(0, 3),
-            textcoords="offset points",
-            ha="center",
-            va="bottom",
-            fontsize=8,
-        )
+        _label_above(ax, i, min(top, 100.0), f"{summary[v]['success']}/{summary[v]['valid']}")
     ax.set_xticks(x, labels, rotation=20, ha="right", fontsize=8)
     ax.set_ylabel("success rate [%] (95 % Wilson CI)")
     ax.set_ylim(0, 112)
@@ -256,15 +248,7 @@ def _outcomes_figure(plt, summary: dict, labels: list[str], where: str, out: Pat
                     )
             bottom += vals
     for i, n in enumerate(totals):
-        ax.annotate(
-            f"{int(n)}",
-            (i, n),
-            xytext=(0, 3),
-            textcoords="offset points",
-            ha="center",
-            va="bottom",
-            fontsize=8,
-        )
+        _label_above(ax, i, n, f"{int(n)}")
     ax.set_xticks(x, labels, rotation=20, ha="right", fontsize=8)
     ax.set_ylabel("episodes (rows)")
     ax.set_ylim(0, max(totals.max(initial=0) * 1.12, 1))
@@ -272,3 +256,16 @@ def _outcomes_figure(plt, summary: dict, labels: list[str], where: str, out: Pat
     if ax.get_legend_handles_labels()[0]:  # no labelled artist when every row is an error
         ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return _save(plt, fig, out / "outcomes.png")
+
+
+def _label_above(ax, x, y, text: str) -> None:
+    """A small label just above the point (x, y) of a bar chart (a count, k/n)."""
+    ax.annotate(
+        text,
+        (x, y),
+        xytext=(0, 3),
+        textcoords="offset points",
+        ha="center",
+        va="bottom",
+        fontsize=8,
+    )
