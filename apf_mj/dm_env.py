@@ -13,7 +13,8 @@ scenario's scene; reset/step follow dm_env's conventions (``dm_env.TimeStep``), 
 * Reward: minus the TCP's distance to the goal [m] at every step, and on the step of a
   robot-obstacle, robot-floor or self contact minus :attr:`ApfTask.collision_penalty` more. The
   penalty defaults to ``step_limit * (|goal position| + the arm's reach)`` (the reach: the sum of
-  its DH lengths |a| + |d|, and its tool), an upper bound of what the worst contact-free episode
+  its DH lengths |a| + |d|, or of its joint offsets' lengths for an arm from a file, and its
+  TCP's offset), an upper bound of what the worst contact-free episode
   loses in all its steps: any episode that ends in a contact returns less than any episode that
   does not (holding still included), so crashing early never pays. ``load(...,
   collision_penalty=X)`` sets another.
@@ -266,12 +267,14 @@ class _Physics(dm_mujoco.Physics):
 
 def _distance_bound(scenario: Scenario) -> float:
     """An upper bound of the TCP's distance to the goal [m]: |goal| + the arm's reach (the
-    base at the origin; the reach: its DH lengths |a| + |d|, and its tool)."""
+    base at the origin; the reach: its DH lengths |a| + |d| (a file's arm: its joint offsets'
+    lengths), and its TCP's offset)."""
     robot = scenario.robot_description
-    reach = float(np.sum(np.abs(robot.dh.a)) + np.sum(np.abs(robot.dh.d)))
-    tool = getattr(robot, "tool", None)
-    if tool is not None:
-        reach += float(tool.length)
+    if robot.dh is not None:
+        reach = float(np.sum(np.abs(robot.dh.a)) + np.sum(np.abs(robot.dh.d)))
+    else:  # a chain from a file: its joint offsets' lengths
+        reach = float(np.sum(robot.chain.offset_lengths()))
+    reach += float(np.linalg.norm(robot.tcp_matrix[:3, 3]))
     return float(np.linalg.norm(scenario.goal.position)) + reach
 
 

@@ -13,6 +13,7 @@ from apf_mj.kernels.layout import JOINT
 from apf_mj.local_minimum import LocalMinimumDetector
 from apf_mj.obstacles import ALL_KINDS, Box, Floor, Gantry, Sphere
 from apf_mj.robots import ROBOTS
+from apf_mj.robots.chain import Chain
 from apf_mj.robots.dh import DHTable, fk_frames
 
 RNG = np.random.default_rng(11)
@@ -26,7 +27,7 @@ SEVEN = DHTable(  # a 7-axis chain (the iiwa's shape): the kernels take any join
 
 def _joints(table: DHTable) -> np.ndarray:
     j = np.zeros(table.njoints, JOINT)
-    j["a"], j["alpha"], j["d"], j["offset"] = table.a, table.alpha, table.d, table.offset
+    j["origin"] = Chain.from_dh(table).matrices()[:, :3, :]
     j["q_min"], j["q_max"] = -2 * np.pi, 2 * np.pi
     return j
 

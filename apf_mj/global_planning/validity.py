@@ -71,13 +71,13 @@ def reach_bounds(robot: Robot) -> np.ndarray:
     joint j's axis, over every configuration.
 
     A point of link l (l >= j) lies at most sum_{i=j+1..l} |t_i| + |p| + radius from the origin
-    o_j of DH frame j, which is on joint j's axis: |t_i| = sqrt(a_{i-1}^2 + d_i^2) is the length
-    of frame i's origin offset in frame i-1 (Eq. (1)'s matrix, whatever the joint angles), |p|
+    o_j of joint frame j, which is on joint j's axis: |t_i| (sqrt(a_{i-1}^2 + d_i^2) for a DH
+    row) is the length of frame i's origin offset in frame i-1 (whatever the joint angles), |p|
     the capsule end's distance from frame l's origin. Shape (n,).
     """
     n = robot.njoints
-    dh = robot.dh
-    offset = np.hypot(np.asarray(dh.a, dtype=float), np.asarray(dh.d, dtype=float))
+    assert robot.chain is not None
+    offset = robot.chain.offset_lengths()
     out = np.zeros(n)
     for c in robot.capsules:
         tip = max(np.linalg.norm(c.p0), np.linalg.norm(c.p1)) + c.radius

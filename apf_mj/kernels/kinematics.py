@@ -1,7 +1,9 @@
-"""Compiled kinematics of a serial arm from its modified-DH table (any number of joints).
+"""Compiled kinematics of a serial revolute arm (any number of joints): its chain of fixed joint
+transforms (:mod:`apf_mj.robots.chain`; a modified-DH table is one).
 
-The numpy reference is :mod:`apf_mj.robots.dh` (and MuJoCo's ``mj_kinematics`` in
-:class:`apf_mj.kinematics.Kinematics`); tests hold these kernels to both.
+The numpy references are :meth:`apf_mj.robots.chain.Chain.frames` and :mod:`apf_mj.robots.dh`
+(and MuJoCo's ``mj_kinematics`` in :class:`apf_mj.kinematics.Kinematics`); tests hold these
+kernels to them.
 """
 
 from __future__ import annotations
@@ -12,40 +14,68 @@ import numpy as np
 
 from . import njit
 
-__all__ = ["add_point_torque", "flange_jacobian", "fk", "mat2quat", "point_jacobian"]
+__all__ = [
+    "add_point_torque",
+    "flange_jacobian",
+    "fk",
+    "mat2quat",
+    "point_jacobian",
+    "tcp_frame",
+]
 
 
 @njit
 def fk(joints, q, rot, org):
-    """Eq. (1): world rotation ``rot`` (n, 3, 3) and origin ``org`` (n, 3) of DH frames 1..n.
+    """World rotation ``rot`` (n, 3, 3) and origin ``org`` (n, 3) of joint frames 1..n.
 
     ``joints`` is a :data:`~apf_mj.kernels.layout.JOINT` array; frame i is placed in frame i-1 by
-    the matrix printed before Eq. (1), RotX(alpha) TransX(a) RotZ(theta) TransZ(d).
+    its fixed transform ``origin`` (3x4), then turned by q_i about its own z axis:
+    ^0T_i = ^0T_{i-1} O_i RotZ(q_i) (:mod:`apf_mj.robots.chain`). For a modified-DH arm ``O_i``
+    is the matrix printed before Eq. (1) at theta = offset, so this is Eq. (1).
     """
     r = np.eye(3)
     p = np.zeros(3)
     nr = np.empty((3, 3))
     for i in range(joints.shape[0]):
-        jt = joints[i]
-        theta = q[i] + jt.offset
-        ct, st = math.cos(theta), math.sin(theta)
-        ca, sa = math.cos(jt.alpha), math.sin(jt.alpha)
-        # ^{i-1}T_i: rotation rows (ct, -st, 0), (st ca, ct ca, -sa), (st sa, ct sa, ca)
-        m00, m01 = ct, -st
-        m10, m11, m12 = st * ca, ct * ca, -sa
-        m20, m21, m22 = st * sa, ct * sa, ca
-        tx, ty, tz = jt.a, -jt.d * sa, jt.d * ca
+        o = joints[i].origin
+        ct, st = math.cos(q[i]), math.sin(q[i])
+        # M = O_i RotZ(q_i): columns (O0 ct + O1 st, O1 ct - O0 st, O2), translation O3
         for k in range(3):
-            p_k = p[k] + r[k, 0] * tx + r[k, 1] * ty + r[k, 2] * tz
-            nr[k, 0] = r[k, 0] * m00 + r[k, 1] * m10 + r[k, 2] * m20
-            nr[k, 1] = r[k, 0] * m01 + r[k, 1] * m11 + r[k, 2] * m21
-            nr[k, 2] = r[k, 1] * m12 + r[k, 2] * m22
+            p_k = p[k] + r[k, 0] * o[0, 3] + r[k, 1] * o[1, 3] + r[k, 2] * o[2, 3]
+            r0 = r[k, 0] * o[0, 0] + r[k, 1] * o[1, 0] + r[k, 2] * o[2, 0]
+            r1 = r[k, 0] * o[0, 1] + r[k, 1] * o[1, 1] + r[k, 2] * o[2, 1]
+            nr[k, 0] = r0 * ct + r1 * st
+            nr[k, 1] = r1 * ct - r0 * st
+            nr[k, 2] = r[k, 0] * o[0, 2] + r[k, 1] * o[1, 2] + r[k, 2] * o[2, 2]
             org[i, k] = p_k
         for k in range(3):
             p[k] = org[i, k]
             for c in range(3):
                 r[k, c] = nr[k, c]
                 rot[i, k, c] = nr[k, c]
+
+
+@njit
+def tcp_frame(rot, org, p, tcp, quat):
+    """The TCP of the last frame: its position ``tcp`` (3,) = o_n + R_n t and orientation
+    ``quat`` (4,) of R_n R_t, where (R_t, t) is the TCP in frame n (``p.tcp_rot``, ``p.tcp``:
+    the flange's placement and the tool, :attr:`apf_mj.robots.Robot.tcp_matrix`)."""
+    n = rot.shape[0]
+    m = np.empty((3, 3))
+    for k in range(3):
+        tcp[k] = (
+            org[n - 1, k]
+            + rot[n - 1, k, 0] * p.tcp[0]
+            + rot[n - 1, k, 1] * p.tcp[1]
+            + rot[n - 1, k, 2] * p.tcp[2]
+        )
+        for c in range(3):
+            m[k, c] = (
+                rot[n - 1, k, 0] * p.tcp_rot[0, c]
+                + rot[n - 1, k, 1] * p.tcp_rot[1, c]
+                + rot[n - 1, k, 2] * p.tcp_rot[2, c]
+            )
+    mat2quat(m, quat)
 
 
 @njit

@@ -29,14 +29,11 @@ PACK_SIZE = 26
 #: Most joints of an arm the STATE record holds a joint-space subgoal for.
 MAX_JOINTS = 8
 
-#: One joint of the arm: its modified-DH row (Table 1: a_{i-1}, alpha_{i-1}, d_i, offset) and
-#: range [rad].
+#: One joint of the arm: its fixed transform O_i in the previous frame (3x4: the chain's
+#: origin, :mod:`apf_mj.robots.chain`; a modified-DH row's matrix before Eq. (1)) and range [rad].
 JOINT = np.dtype(
     [
-        ("a", "f8"),
-        ("alpha", "f8"),
-        ("d", "f8"),
-        ("offset", "f8"),
+        ("origin", "f8", (3, 4)),
         ("q_min", "f8"),
         ("q_max", "f8"),
     ]
@@ -99,7 +96,8 @@ PARAMS = np.dtype(
         ("self_influence", "f8"),  # rho_s [m] of the self-collision repulsion
         ("null_space_gain", "f8"),  # k_N of the null-space term (arms with > 6 joints)
         ("lookahead", "f8"),  # tau [s] of a moving obstacle's predicted clearance
-        ("tcp", "f8", (3,)),  # the tool centre point in the flange frame [m]
+        ("tcp", "f8", (3,)),  # the tool centre point in the last joint frame [m]
+        ("tcp_rot", "f8", (3, 3)),  # ... and its orientation there
         ("goal_pos", "f8", (3,)),
         ("goal_quat", "f8", (4,)),
     ]
@@ -146,8 +144,7 @@ def pack_joints(robot, model=None) -> np.ndarray:
     which the reference planner clamps to), else the robot's own."""
     n = robot.njoints
     out = np.zeros(n, JOINT)
-    dh = robot.dh
-    out["a"], out["alpha"], out["d"], out["offset"] = dh.a, dh.alpha, dh.d, dh.offset
+    out["origin"] = robot.chain.matrices()[:, :3, :]
     if model is not None:
         ids = [model.joint(name).id for name in robot.joint_names]
         out["q_min"], out["q_max"] = model.jnt_range[ids, 0], model.jnt_range[ids, 1]
@@ -205,9 +202,10 @@ def pack_field(obstacle, *, literal: bool, influence: float, links, counts: bool
     return rec
 
 
-def pack_params(settings, goal, tcp=(0.0, 0.0, 0.0)) -> np.ndarray:
+def pack_params(settings, goal, tcp=None) -> np.ndarray:
     """The PARAMS record of planner ``settings`` (apf_mj.settings.PlannerSettings), ``goal``
-    (an apf_mj.scenario.Pose) and the robot's ``tcp`` offset in the flange frame [m]."""
+    (an apf_mj.scenario.Pose) and the robot's TCP in its last joint frame, a 4x4 transform
+    (:attr:`apf_mj.robots.Robot.tcp_matrix`; None: that frame itself)."""
     s = settings
     p = np.zeros(1, PARAMS)
     r = p[0]
@@ -233,7 +231,8 @@ def pack_params(settings, goal, tcp=(0.0, 0.0, 0.0)) -> np.ndarray:
     r["self_influence"] = s.self_influence_distance
     r["null_space_gain"] = s.null_space_gain
     r["lookahead"] = s.moving_lookahead
-    r["tcp"] = tcp
+    t = np.eye(4) if tcp is None else np.asarray(tcp, dtype=float)
+    r["tcp"], r["tcp_rot"] = t[:3, 3], t[:3, :3]
     r["profile"] = PROFILES[s.repulsion_profile]
     r["paper_weights"] = 1 if s.paper_weights else 0
     r["escape"] = 1 if s.escape else 0

@@ -32,7 +32,7 @@ from . import window as win
 from .clearance import capsule_ends, points_on
 from .geometry import distance, normal
 from .joint_limits import joint_limit_torque, null_space_project
-from .kinematics import add_point_torque, fk, mat2quat, point_jacobian
+from .kinematics import add_point_torque, fk, point_jacobian, tcp_frame
 from .self_collision import self_clearance, self_repel
 
 __all__ = ["apf_step", "attract", "repel", "start_escape"]
@@ -211,15 +211,8 @@ def apf_step(q, q_out, joints, capsules, samples, link_index, fields, pairs, par
     org = np.empty((n, 3))
     fk(joints, q, rot, org)
     quat = np.empty(4)
-    mat2quat(rot[n - 1], quat)
-    tcp = np.empty(3)  # the TCP: the flange's origin plus the tool offset in its frame
-    for k in range(3):
-        tcp[k] = (
-            org[n - 1, k]
-            + rot[n - 1, k, 0] * p.tcp[0]
-            + rot[n - 1, k, 1] * p.tcp[1]
-            + rot[n - 1, k, 2] * p.tcp[2]
-        )
+    tcp = np.empty(3)  # the TCP: the flange's placement in frame n and the tool's offset
+    tcp_frame(rot, org, p, tcp, quat)
     jac = np.empty((6, n))
     point_jacobian(rot, org, tcp, jac)
     wrench = np.empty(6)

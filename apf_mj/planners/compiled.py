@@ -57,7 +57,7 @@ class FastAPFPlanner:
         self._prm, self._vel = self._fields["prm"], self._fields["vel"]
         self._moving = self._fields["moving"]
         self._pairs = pack_self_pairs(self.robot, kin, settings.self_collision)
-        self._params = pack_params(settings, goal, self.robot.tcp_offset)
+        self._params = pack_params(settings, goal, self.robot.tcp_matrix)
         self._state = np.zeros(1, STATE)
         self._q_out = np.zeros(n)
         self.detector = LocalMinimumDetector(

@@ -18,9 +18,19 @@ from pathlib import Path
 
 import numpy as np
 
+from .chain import Chain
 from .dh import DHTable
 
-__all__ = ["MODELS_DIR", "TOOL_SIZE", "Capsule", "Robot", "Tool", "ToolIK"]
+__all__ = [
+    "MODELS_DIR",
+    "TOOL_SIZE",
+    "Capsule",
+    "Inertial",
+    "LinkGeom",
+    "Robot",
+    "Tool",
+    "ToolIK",
+]
 
 #: Folder of the generated MJCF files, ``models/<name>.xml``: a checkout's models/, or the
 #: installed package's copy (:mod:`apf_mj.resources`; ``apf-mj model`` writes elsewhere there).
@@ -36,6 +46,48 @@ class Capsule:
     p0: tuple[float, float, float]
     p1: tuple[float, float, float]
     radius: float  # [m]
+
+
+#: The shapes a :class:`LinkGeom` may have (MuJoCo's geom types of the same names).
+GEOM_SHAPES = ("box", "sphere", "cylinder", "capsule", "mesh")
+
+
+@dataclass(frozen=True)
+class LinkGeom:
+    """One geom of a robot loaded from a file (:mod:`apf_mj.robots.files`): a collision or
+    visual shape on link ``link`` (0: the base, 1..n: joint frames), in that link's frame.
+
+    ``size`` follows MuJoCo's convention: box half-sizes (3), sphere (radius,), cylinder and
+    capsule (radius, half length) along the geom's z; a mesh's is (). ``mesh`` is the absolute
+    path of an STL or OBJ file, scaled by ``scale``; ``rgba`` only colours visuals.
+    """
+
+    link: int
+    shape: str
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    size: tuple[float, ...] = ()
+    mesh: str | None = None
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    name: str = ""
+    rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
+
+    def __post_init__(self):
+        if self.shape not in GEOM_SHAPES:
+            raise ValueError(f"geom {self.name!r}: shape {self.shape!r} not one of {GEOM_SHAPES}")
+        if (self.shape == "mesh") != (self.mesh is not None):
+            raise ValueError(f"geom {self.name!r}: a mesh file exactly when the shape is a mesh")
+
+
+@dataclass(frozen=True)
+class Inertial:
+    """A link's mass [kg], centre of mass [m] and principal inertia [kg m^2] (its axes: ``quat``,
+    w x y z), in the link's frame, as a file gives them."""
+
+    mass: float
+    pos: tuple[float, float, float]
+    diaginertia: tuple[float, float, float]
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
 
 #: [m] the bounds of a tool's length and radius. Below 0.1 mm (the obstacles' MIN_SIZE too)
@@ -78,7 +130,8 @@ class Tool:
 
 
 class ToolIK:
-    """The inverse kinematics of an arm with a tool: TCP pose -> flange pose -> ``inner``."""
+    """The inverse kinematics of an arm with a tool: TCP pose -> flange pose -> ``inner`` (which
+    solves flange poses)."""
 
     def __init__(self, inner: Callable[[np.ndarray], np.ndarray], tool: Tool):
         self.inner = inner
@@ -109,7 +162,8 @@ class Robot:
 
     Attributes:
         name: registry name, also the model's name and file (``models/<name>.xml``).
-        dh: the modified-DH table; its row i is joint i + 1 (:mod:`apf_mj.robots.dh`).
+        dh: the modified-DH table; its row i is joint i + 1 (:mod:`apf_mj.robots.dh`), or None
+            for an arm given by its :attr:`chain` only (one loaded from a file).
         joint_names: hinge joint (and actuator) names, joints 1..n.
         link_names: body names of DH frames 1..n.
         joint_ranges: (low, high) [rad] per joint: the model's joint and servo ranges.
@@ -132,10 +186,25 @@ class Robot:
             pairs: neighbours by construction that can never touch but always lie within a
             few centimetres (their repulsion would act in every pose).
         tool: the tool on the flange, or None (a bare flange). Set it with :meth:`with_tool`.
+        chain: the joint transforms (:class:`~apf_mj.robots.chain.Chain`); None: those of
+            :attr:`dh` (filled in, so ``robot.chain`` is always set).
+        flange: the flange frame in joint frame n, a 3x4 transform (12 floats, row-major), or
+            None: frame n itself (every DH arm). A file's tip link or site gives it.
+        collision_geoms: the file's own collision geometry, which MuJoCo's verdict uses (the
+            capsules are then the planner's approximation of it); empty: the capsules are the
+            collision geometry too (the built-in arms).
+        visual_geoms: the file's visual geometry (empty: the family style of
+            :mod:`apf_mj.robots.visuals`).
+        inertials: per link 1..n from the file, or None (a cylinder on the longest capsule).
+        disabled_pairs: link pairs (0: the base, 1..n) never checked for self-collision (an
+            SRDF's ``disable_collisions``, or sampled): for the capsules and the file's geoms.
+        source: where the description came from (a file path), for summaries; "" built in.
+        capsule_excess: per capsule, its fitted excess volume over the geometry it encloses
+            (capsule volume / enclosed volume - 1), or () when the capsules were not fitted.
     """
 
     name: str
-    dh: DHTable
+    dh: DHTable | None
     joint_names: tuple[str, ...]
     link_names: tuple[str, ...]
     joint_ranges: tuple[tuple[float, float], ...]
@@ -153,10 +222,26 @@ class Robot:
     base_inertia: tuple[float, float, float, float] | None = None
     self_collision_exclude: tuple[tuple[str, str], ...] = ()
     tool: Tool | None = None
+    chain: Chain | None = None
+    flange: tuple[float, ...] | None = None
+    collision_geoms: tuple[LinkGeom, ...] = ()
+    visual_geoms: tuple[LinkGeom, ...] = ()
+    inertials: tuple[Inertial, ...] | None = None
+    disabled_pairs: tuple[tuple[int, int], ...] = ()
+    source: str = ""
+    capsule_excess: tuple[float, ...] = ()
 
-    # complexity 13: one check per field of the description, each with its own message
+    # complexity 16: one check per field of the description, each with its own message
     def __post_init__(self):
-        n = self.dh.njoints
+        if self.chain is None:
+            if self.dh is None:
+                raise ValueError(f"robot {self.name!r}: give a DH table or a chain")
+            object.__setattr__(self, "chain", Chain.from_dh(self.dh))
+        n = self.njoints
+        if self.flange is not None and len(self.flange) != 12:
+            raise ValueError(f"robot {self.name!r}: flange must be 12 floats (a 3x4 transform)")
+        if self.inertials is not None and len(self.inertials) != n:
+            raise ValueError(f"robot {self.name!r}: inertials has {len(self.inertials)} entries")
         for key in (
             "joint_names",
             "link_names",
@@ -171,7 +256,7 @@ class Robot:
             if len(getattr(self, key)) != n:
                 raise ValueError(
                     f"robot {self.name!r}: {key} has {len(getattr(self, key))} entries, "
-                    f"its DH table {n} joints"
+                    f"its chain {n} joints"
                 )
         for i, (lo, hi) in enumerate(self.joint_ranges):
             if not lo < hi:
@@ -202,7 +287,10 @@ class Robot:
             return self
         if self.tool is not None:
             raise ValueError(f"robot {self.name!r} already carries a tool")
-        cap = Capsule("tool", self.njoints, (0.0, 0.0, 0.0), (0.0, 0.0, tool.length), tool.radius)
+        f = self.flange_matrix
+        p0 = tuple(float(x) for x in f[:3, 3])
+        p1 = tuple(float(x) for x in f[:3, 3] + tool.length * f[:3, 2])
+        cap = Capsule("tool", self.njoints, p0, p1, tool.radius)  # type: ignore[arg-type]
         return replace(
             self,
             capsules=self.capsules + (cap,),
@@ -211,35 +299,58 @@ class Robot:
         )
 
     @property
+    def flange_matrix(self) -> np.ndarray:
+        """^nT_flange: the flange frame in joint frame n, 4x4 (the identity for a DH arm)."""
+        t = np.eye(4)
+        if self.flange is not None:
+            t[:3, :] = np.asarray(self.flange, dtype=float).reshape(3, 4)
+        return t
+
+    @property
+    def tcp_matrix(self) -> np.ndarray:
+        """^nT_tcp: the tool centre point in joint frame n, 4x4: the flange's placement times
+        the tool's transform (the flange itself without a tool)."""
+        t = self.flange_matrix
+        return t if self.tool is None else t @ self.tool.matrix()
+
+    @property
     def tcp_offset(self) -> tuple[float, float, float]:
         """The tool centre point in the flange frame [m]: (0, 0, tool length), or the origin."""
         return (0.0, 0.0, 0.0) if self.tool is None else (0.0, 0.0, float(self.tool.length))
 
-    def tcp_pose(self, q) -> np.ndarray:
-        """^0T_tcp at joint angles q [rad]: Eq. (1)'s flange pose times the tool's transform."""
-        from .dh import fk_flange
+    def flange_pose(self, q) -> np.ndarray:
+        """^0T_flange at joint angles q [rad]: Eq. (1)'s ^0T_n times the flange's placement."""
+        assert self.chain is not None
+        t = self.chain.flange(q)
+        return t if self.flange is None else t @ self.flange_matrix
 
-        t = fk_flange(q, self.dh)
+    def tcp_pose(self, q) -> np.ndarray:
+        """^0T_tcp at joint angles q [rad]: the flange pose times the tool's transform."""
+        t = self.flange_pose(q)
         return t if self.tool is None else t @ self.tool.matrix()
 
     @property
     def self_collision_pairs(self) -> tuple[tuple[int, int], ...]:
         """Index pairs (i < j) into :attr:`capsules` that may collide with each other: on links
-        at least :data:`SELF_COLLISION_LINK_GAP` apart, less :attr:`self_collision_exclude`."""
+        at least :data:`SELF_COLLISION_LINK_GAP` apart, less :attr:`self_collision_exclude` and
+        the capsules of :attr:`disabled_pairs`' links."""
         caps = self.capsules
         excluded = {frozenset(p) for p in self.self_collision_exclude}
+        disabled = {frozenset(p) for p in self.disabled_pairs}
         return tuple(
             (i, j)
             for i in range(len(caps))
             for j in range(i + 1, len(caps))
             if abs(caps[i].link - caps[j].link) >= SELF_COLLISION_LINK_GAP
             and frozenset((caps[i].name, caps[j].name)) not in excluded
+            and frozenset((caps[i].link, caps[j].link)) not in disabled
         )
 
     @property
     def njoints(self) -> int:
-        """The number of joints (and links, and DH frames)."""
-        return self.dh.njoints
+        """The number of joints (and links, and joint frames)."""
+        assert self.chain is not None
+        return self.chain.njoints
 
     @property
     def model_path(self) -> Path:

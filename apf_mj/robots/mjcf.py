@@ -32,7 +32,6 @@ import numpy as np
 
 from ..outputs import write_atomic
 from . import ROBOTS, UR5, Capsule, Robot, get_robot
-from .dh import DHTable
 from .visuals import visual_style
 
 __all__ = [
@@ -109,7 +108,6 @@ def robot_spec(robot: Robot | str = UR5) -> mujoco.MjSpec:
     bodies, joints, capsules, actuators, the ``flange`` site, the ``home`` keyframe."""
     if isinstance(robot, str):
         robot = get_robot(robot)
-    table: DHTable = robot.dh
     n = robot.njoints
     spec = mujoco.MjSpec()
     spec.modelname = robot.name
@@ -133,6 +131,16 @@ def robot_spec(robot: Robot | str = UR5) -> mujoco.MjSpec:
     collision.geom.contype = 1
     collision.geom.conaffinity = 2
     collision.geom.rgba = [0.8, 0.3, 0.3, 0.5]
+    # A robot from a file: its own geoms are the collision geometry (MuJoCo's verdict) and the
+    # planner's capsules are there for their frames only (group 4: no contacts, no mass).
+    planner = collision
+    if robot.collision_geoms:
+        planner = spec.add_default("planner", main)
+        planner.geom.group = 4
+        planner.geom.contype = 0
+        planner.geom.conaffinity = 0
+        planner.geom.density = 0.0
+        planner.geom.rgba = [0.3, 0.5, 0.9, 0.3]
 
     base_radius, base_half = robot.base_size
     body = spec.worldbody.add_body(name="base", pos=[0, 0, 0])
@@ -149,11 +157,8 @@ def robot_spec(robot: Robot | str = UR5) -> mujoco.MjSpec:
         )[1]
     bodies = [body]
     for i in range(n):
-        a, alpha, d = table.a[i], table.alpha[i], table.d[i]
-        pos = [a, -d * np.sin(alpha), d * np.cos(alpha)]  # column 4 of the matrix before Eq. (1)
-        body = body.add_body(
-            name=robot.link_names[i], pos=[float(x) for x in pos], quat=_rotx_quat(alpha)
-        )
+        pos, quat = _placement(robot, i)
+        body = body.add_body(name=robot.link_names[i], pos=pos, quat=quat)
         bodies.append(body)
         lo, hi = robot.joint_ranges[i]
         body.add_joint(
@@ -164,27 +169,42 @@ def robot_spec(robot: Robot | str = UR5) -> mujoco.MjSpec:
             actgravcomp=1,
         )
         caps = [c for c in robot.capsules if c.link == i + 1]
-        main_cap = max(caps, key=lambda c: np.linalg.norm(np.subtract(c.p1, c.p0)))
-        body.ipos, body.fullinertia = _cylinder_inertia(
-            robot.masses[i], main_cap.p0, main_cap.p1, main_cap.radius
-        )
-        body.mass = robot.masses[i]
+        if robot.inertials is not None:
+            inertial = robot.inertials[i]
+            body.ipos, body.iquat = list(inertial.pos), list(inertial.quat)
+            body.inertia = list(inertial.diaginertia)
+            body.mass = inertial.mass
+        else:
+            main_cap = max(caps, key=lambda c: np.linalg.norm(np.subtract(c.p1, c.p0)))
+            body.ipos, body.fullinertia = _cylinder_inertia(
+                robot.masses[i], main_cap.p0, main_cap.p1, main_cap.radius
+            )
+            body.mass = robot.masses[i]
         # The UR controller compensates gravity; so do we, through the actuators (so the force
         # limits still hold): steady tracking error ~1e-5 rad instead of 4e-3 rad.
         body.gravcomp = 1.0
         for c in caps:
             body.add_geom(
                 name=c.name,
-                default=collision,
+                default=planner,
                 type=mujoco.mjtGeom.mjGEOM_CAPSULE,
                 fromto=[float(x) for x in (*c.p0, *c.p1)],
                 size=[c.radius, 0, 0],
             )
-    _add_visuals(spec, robot, bodies, visual)
-    body.add_site(name="flange", pos=[0, 0, 0], size=[0.01, 0, 0], rgba=[1, 0.6, 0, 1])
-    body.add_site(name="tcp", pos=list(robot.tcp_offset), size=[0.008, 0, 0], rgba=[1, 0.9, 0, 1])
+    if robot.collision_geoms:
+        _add_file_geoms(spec, robot, bodies, collision, robot.collision_geoms, True)
+    if robot.visual_geoms:
+        _add_file_geoms(spec, robot, bodies, visual, robot.visual_geoms, False)
+    else:
+        _add_visuals(spec, robot, bodies, visual)
+    _add_site(body, "flange", robot.flange_matrix, 0.01, [1, 0.6, 0, 1])
+    _add_site(body, "tcp", robot.tcp_matrix, 0.008, [1, 0.9, 0, 1])
     for i, j in robot.self_collision_pairs:
+        if robot.collision_geoms:
+            break
         g1, g2 = robot.capsules[i].name, robot.capsules[j].name
+        spec.add_pair(name=f"self_{g1}_{g2}", geomname1=g1, geomname2=g2)
+    for g1, g2 in file_self_pairs(robot):
         spec.add_pair(name=f"self_{g1}_{g2}", geomname1=g1, geomname2=g2)
 
     for i, name in enumerate(robot.joint_names):
@@ -200,6 +220,105 @@ def robot_spec(robot: Robot | str = UR5) -> mujoco.MjSpec:
     if robot.tool is not None:
         spec.add_text(name=TOOL_TEXT, data=f"{robot.tool.length!r} {robot.tool.radius!r}")
     return spec
+
+
+def _placement(robot: Robot, i: int) -> tuple[list[float], list[float]]:
+    """Body i + 1's position and orientation in its parent: the chain's O_{i+1}. A DH arm's are
+    written from its row as before (RotX(alpha) TransX(a) TransZ(d), column 4 of the matrix
+    before Eq. (1)), so its models stay digit for digit."""
+    table = robot.dh
+    if table is not None and table.offset[i] == 0.0:
+        a, alpha, d = table.a[i], table.alpha[i], table.d[i]
+        pos = [a, -d * np.sin(alpha), d * np.cos(alpha)]
+        return [float(x) for x in pos], _rotx_quat(alpha)
+    assert robot.chain is not None
+    o = robot.chain.matrices()[i]
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, o[:3, :3].ravel())
+    return [float(x) for x in o[:3, 3]], [float(x) for x in quat]
+
+
+def _add_site(body, name: str, t: np.ndarray, size: float, rgba) -> None:
+    """A site at the 4x4 placement ``t`` in ``body``'s frame."""
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(t[:3, :3]).ravel())
+    kw = {} if np.allclose(t[:3, :3], np.eye(3)) else {"quat": [float(x) for x in quat]}
+    body.add_site(name=name, pos=[float(x) for x in t[:3, 3]], size=[size, 0, 0], rgba=rgba, **kw)
+
+
+def file_geom_names(robot: Robot) -> list[str]:
+    """The names the MJCF gives a file robot's collision geoms, in their order."""
+    return [g.name or f"collision_{k}" for k, g in enumerate(robot.collision_geoms)]
+
+
+def file_self_pairs(robot: Robot) -> list[tuple[str, str]]:
+    """The self-collision pairs among a file robot's collision geoms: geoms on links that are not
+    neighbours in the chain (links at least :data:`~apf_mj.robots.base.SELF_COLLISION_LINK_GAP`
+    apart, the base being link 0) and whose link pair is not in
+    :attr:`~apf_mj.robots.Robot.disabled_pairs`."""
+    from .base import SELF_COLLISION_LINK_GAP
+
+    geoms, names = robot.collision_geoms, file_geom_names(robot)
+    disabled = {frozenset(p) for p in robot.disabled_pairs}
+    return [
+        (names[a], names[b])
+        for a in range(len(geoms))
+        for b in range(a + 1, len(geoms))
+        if abs(geoms[a].link - geoms[b].link) >= SELF_COLLISION_LINK_GAP
+        and frozenset((geoms[a].link, geoms[b].link)) not in disabled
+    ]
+
+
+_FILE_SHAPES = {
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+    "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+    "mesh": mujoco.mjtGeom.mjGEOM_MESH,
+}
+
+
+def _add_file_geoms(spec: mujoco.MjSpec, robot: Robot, bodies, default, geoms, collision: bool):
+    """A file robot's geoms (:class:`~apf_mj.robots.base.LinkGeom`) on their links' bodies, with
+    ``default``'s class: collision or visual. Mesh files are referenced where they are (the
+    user's or the installed package's), never copied. The base's collision geoms (link 0) take
+    part in the self-collision pairs only: they stand on the floor."""
+    names = (
+        file_geom_names(robot)
+        if collision
+        else [g.name or f"visual_{k}" for k, g in enumerate(geoms)]
+    )
+    for k, g in enumerate(geoms):
+        kw: dict = {}
+        if g.shape == "mesh":
+            kw["meshname"] = _mesh_asset(spec, g)
+        else:
+            kw["size"] = list(g.size) + [0.0] * (3 - len(g.size))
+        if not collision:
+            kw["rgba"] = list(g.rgba)
+        geom = bodies[g.link].add_geom(
+            name=names[k],
+            default=default,
+            type=_FILE_SHAPES[g.shape],
+            pos=list(g.pos),
+            quat=list(g.quat),
+            **kw,
+        )
+        if collision:
+            geom.density = 0.0  # the masses are the file's inertials
+            if g.link == 0:
+                geom.contype = geom.conaffinity = 0
+
+
+def _mesh_asset(spec: mujoco.MjSpec, g) -> str:
+    """The name of the mesh asset of ``g``'s file and scale, added to ``spec`` once."""
+    for m in spec.meshes:
+        if m.file == g.mesh and tuple(m.scale) == tuple(g.scale):
+            return m.name
+    name = f"mesh_{len(spec.meshes)}"
+    mesh = spec.add_mesh(name=name, file=str(g.mesh))
+    mesh.scale = list(g.scale)
+    return name
 
 
 def _add_visuals(spec: mujoco.MjSpec, robot: Robot, bodies, visual) -> None:
