@@ -201,6 +201,8 @@ class Robot:
         source: where the description came from (a file path), for summaries; "" built in.
         capsule_excess: per capsule, its fitted excess volume over the geometry it encloses
             (capsule volume / enclosed volume - 1), or () when the capsules were not fitted.
+        notes: what the loader changed or left out of the file (a DAE visual drawn as a plain
+            shape, an ignored element), one line each, for the scene summary.
     """
 
     name: str
@@ -230,6 +232,7 @@ class Robot:
     disabled_pairs: tuple[tuple[int, int], ...] = ()
     source: str = ""
     capsule_excess: tuple[float, ...] = ()
+    notes: tuple[str, ...] = ()
 
     # complexity 16: one check per field of the description, each with its own message
     def __post_init__(self):
