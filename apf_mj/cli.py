@@ -531,14 +531,14 @@ def _add_video_options(s) -> None:
 def _cmd_model(args) -> int:
     from .errors import writing
     from .resources import model_output_dir
-    from .robots import ROBOTS, UR5
+    from .robots import ROBOTS, UR5, get_robot
     from .robots.mjcf import write_model
 
     if args.out:  # one file: --robot's model (the UR5's by default)
-        targets = [(ROBOTS[args.robot] if args.robot else UR5, Path(args.out))]
-    else:  # FOLDER/<name>.xml of --robot, or of every robot
+        targets = [(get_robot(args.robot) if args.robot else UR5, Path(args.out))]
+    else:  # FOLDER/<name>.xml of --robot, or of every built-in robot
         folder = Path(args.dir) if args.dir else model_output_dir()
-        robots = [ROBOTS[args.robot]] if args.robot else list(ROBOTS.values())
+        robots = [get_robot(args.robot)] if args.robot else list(ROBOTS.values())
         targets = [(robot, folder / f"{robot.name}.xml") for robot in robots]
     for robot, out in targets:
         with writing(out):
@@ -808,7 +808,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_video_options(s)
     s.set_defaults(func=_cmd_demo)
 
-    from .robots import ROBOTS
+    from .robots import robot_names
 
     s = sub.add_parser(
         "model",
@@ -818,7 +818,11 @@ def build_parser() -> argparse.ArgumentParser:
         "shipped models in sync), else into models/ in the current folder (an installed "
         "package is never written to).",
     )
-    s.add_argument("--robot", choices=list(ROBOTS), help="only this robot")
+    s.add_argument(
+        "--robot",
+        choices=robot_names(),
+        help="only this robot (the packaged arms, panda and jaco, only by name)",
+    )
     where = s.add_mutually_exclusive_group()
     where.add_argument(
         "--out",

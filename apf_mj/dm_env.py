@@ -273,6 +273,7 @@ def _distance_bound(scenario: Scenario) -> float:
     if robot.dh is not None:
         reach = float(np.sum(np.abs(robot.dh.a)) + np.sum(np.abs(robot.dh.d)))
     else:  # a chain from a file: its joint offsets' lengths
+        assert robot.chain is not None
         reach = float(np.sum(robot.chain.offset_lengths()))
     reach += float(np.linalg.norm(robot.tcp_matrix[:3, 3]))
     return float(np.linalg.norm(scenario.goal.position)) + reach

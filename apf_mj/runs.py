@@ -348,6 +348,7 @@ def scene_summary(scenario_or_path) -> str:
         f"  model: {m.nbody} bodies, {m.njnt} joints, {m.ngeom} geoms, {m.nmesh} meshes, "
         f"{m.nu} actuators, {m.nsensor} sensors, timestep {m.opt.timestep} s"
     )
+    lines += _robot_lines(scenario.robot_description)
     paths = scenario.obstacle_paths or (None,) * len(scenario.obstacles)
     for i, o in enumerate(scenario.obstacles):
         moving = paths[i]
@@ -392,6 +393,22 @@ def scene_summary(scenario_or_path) -> str:
             f"  goal q = {np.round(scenario.goal_q, 4).tolist()}: clearance {clear:.3f} m ({cap})"
         )
     return "\n".join(lines)
+
+
+def _robot_lines(robot) -> list[str]:
+    """A robot read from a file: where from, its capsules' fit to the file's collision
+    geometry (excess volume: the capsule over the shape it encloses), what the loader noted."""
+    if not robot.source:
+        return []
+    lines = [
+        f"  robot {robot.name}: {robot.njoints} joints from {robot.source}; MuJoCo checks its "
+        f"{len(robot.collision_geoms)} collision geoms, the planner {len(robot.capsules)} capsules"
+    ]
+    if robot.capsule_excess:
+        excess = [f"{c.name} +{100 * e:.0f}%" for c, e in zip(robot.capsules, robot.capsule_excess)]
+        lines.append("  capsule excess volume: " + ", ".join(excess))
+    lines += [f"  note: {n}" for n in robot.notes]
+    return lines
 
 
 def sweep_failure_videos(

@@ -42,7 +42,7 @@ from .obstacles import Obstacle
 from .paths import Path3
 from .pose import Pose
 from .resources import SCENARIO_DIR  # the shipped scenarios and sweeps
-from .robots import Robot, Tool, get_robot
+from .robots import Robot, RobotSource, Tool, get_robot, load_robot
 from .settings import PlannerSettings, SimulationSettings
 
 if TYPE_CHECKING:
@@ -156,6 +156,9 @@ class Scenario:
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     description: str = ""
     robot: str = "ur5"
+    #: Where an arm read from a file comes from (``robot = { urdf = ... }``), or None: ``robot``
+    #: names a registered arm.
+    robot_source: RobotSource | None = None
     goal_q: tuple[float, ...] | None = None  # when the goal was given as joint angles
     path: str | None = None
     tool: Tool | None = None  # a tool on the flange ([tool]); the goal then applies to its tip
@@ -178,7 +181,8 @@ class Scenario:
     @property
     def robot_description(self) -> Robot:
         """The :class:`~apf_mj.robots.Robot` that :attr:`robot` names, with :attr:`tool`."""
-        return get_robot(self.robot).with_tool(self.tool)
+        arm = load_robot(self.robot_source) if self.robot_source else get_robot(self.robot)
+        return arm.with_tool(self.tool)
 
     def with_start_q(self, q) -> Scenario:
         """A copy whose start is the joint configuration q [rad]."""

@@ -173,7 +173,7 @@ def test_spec_structure():
     gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "crate")
     assert sc.obs_geoms == [gid]
     assert m.geom_type[gid] == mujoco.mjtGeom.mjGEOM_BOX
-    assert (m.geom_contype[gid], m.geom_conaffinity[gid], m.geom_group[gid]) == (2, 1, 1)
+    assert (m.geom_contype[gid], m.geom_conaffinity[gid], m.geom_group[gid]) == (2, 5, 1)
     assert m.geom_rgba[gid, 3] == 1.0
     np.testing.assert_allclose(m.geom_size[gid], 0.5 * np.asarray(ROTATED.size))
     body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "crate")

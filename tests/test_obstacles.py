@@ -397,7 +397,7 @@ def test_gantry_spec_structure(gantry_scene):
     assert names == [f"obs_seg{k:02d}" for k in range(g.segments)]
     for gid in sc.obs_geoms:
         assert m.geom_type[gid] == mujoco.mjtGeom.mjGEOM_MESH
-        assert (m.geom_contype[gid], m.geom_conaffinity[gid], m.geom_group[gid]) == (2, 1, 1)
+        assert (m.geom_contype[gid], m.geom_conaffinity[gid], m.geom_group[gid]) == (2, 5, 1)
         assert 0.2 < m.geom_rgba[gid, 3] < 0.5
     # Every mesh vertex, in world, is a vertex of the documented sector prisms.
     mujoco.mj_forward(m, d)
@@ -422,7 +422,7 @@ def test_sphere_spec_structure():
     gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ball")
     assert sc.obs_geoms == [gid]
     assert m.geom_type[gid] == mujoco.mjtGeom.mjGEOM_SPHERE
-    assert (m.geom_contype[gid], m.geom_conaffinity[gid], m.geom_group[gid]) == (2, 1, 1)
+    assert (m.geom_contype[gid], m.geom_conaffinity[gid], m.geom_group[gid]) == (2, 5, 1)
     assert m.geom_rgba[gid, 3] == 1.0
     assert m.geom_size[gid, 0] == pytest.approx(SPHERE.radius)
     body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "ball")

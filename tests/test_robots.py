@@ -396,9 +396,9 @@ def test_a_pose_start_uses_the_robots_ik():
 @pytest.mark.parametrize(
     "over, key, expected",
     [
-        ({"robot": "ur7"}, "robot", "one of ['ur3', 'ur5', 'ur10', 'iiwa7']"),
-        ({"robot": 5}, "robot", "one of ['ur3', 'ur5', 'ur10', 'iiwa7']"),
-        ({"robot": ["ur3"]}, "robot", "one of ['ur3', 'ur5', 'ur10', 'iiwa7']"),
+        ({"robot": "ur7"}, "robot", "one of ['ur3', 'ur5', 'ur10', 'iiwa7', 'panda', 'jaco']"),
+        ({"robot": 5}, "robot", "one of ['ur3', 'ur5', 'ur10', 'iiwa7', 'panda', 'jaco']"),
+        ({"robot": ["ur3"]}, "robot", "one of ['ur3', 'ur5', 'ur10', 'iiwa7', 'panda', 'jaco']"),
         ({"start": {"q": [0, 0, 4, 0, 0, 0]}}, "start.q[2]", "ur3 elbow joint range"),
         ({"start": {"q": [0, 0, 0, 0, 0]}}, "start.q", "a list of 6 numbers"),
         ({"goal": {"q": [0, 0, 0, 0, 0, 7]}}, "goal.q[5]", "ur3 wrist_3 joint range"),
@@ -493,8 +493,12 @@ def test_a_seven_joint_robot_runs_through_everything(monkeypatch, tmp_path):
     assert kin.flange_jacobian().shape == (6, 7)
     samples = CapsuleSamples(kin, 0.025)
     assert samples.link_index.shape[0] == 7
-    with pytest.raises(ValueError, match="no inverse kinematics"):
-        ik_all(np.eye(4), seven)
+    # no closed form: the numerical IK of its chain solves its poses
+    pose = seven.flange_pose(np.array([0.3, -0.5, 0.2, -1.5, 0.1, 1.2, 0.4]))
+    sols = ik_all(pose, seven)
+    assert len(sols) > 0
+    for s in sols:
+        assert np.abs(seven.flange_pose(s) - pose).max() < 1e-8
     with pytest.raises(ValueError, match="no seven element"):
         Kinematics(robot_spec(UR3).compile(), seven)
 

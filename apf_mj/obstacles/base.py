@@ -65,9 +65,11 @@ __all__ = [
     "to_world",
 ]
 
-#: Collision bits of obstacle geoms (the robot uses contype=1, conaffinity=2).
+#: Collision bits of obstacle geoms (the robot uses contype=1, conaffinity=2). Bit 4 of the
+#: conaffinity: a robot file's geoms on link 1 (contype 4) collide with obstacles but not with
+#: the floor, which the base they stand on stands on (:mod:`apf_mj.robots.mjcf`).
 OBSTACLE_CONTYPE = 2
-OBSTACLE_CONAFFINITY = 1
+OBSTACLE_CONAFFINITY = 1 | 4
 #: Geom group of obstacle geoms (visibility toggles in the viewer).
 OBSTACLE_GROUP = 1
 #: Largest |coordinate| [m] of an obstacle centre (and of a scenario's start or goal position).

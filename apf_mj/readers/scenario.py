@@ -32,7 +32,7 @@ from ..obstacles import KINDS, Obstacle, Param
 from ..obstacles.base import MAX_COORDINATE
 from ..paths import Path3
 from ..pose import Pose
-from ..robots import ROBOTS, Robot, Tool
+from ..robots import Robot, RobotFileError, RobotSource, Tool, get_robot, load_robot, robot_names
 from ..robots.base import TOOL_SIZE
 from ..rotations import euler_zyx_to_matrix, matrix_to_quat
 from ..scenario import Scenario, Start
@@ -96,10 +96,17 @@ TOP = Table(
         Key("description", "str", "", doc="one line for the reader"),
         Key(
             "robot",
-            "str",
+            "any",
             "ur5",
-            choices=ROBOTS,
-            expected=f"one of {list(ROBOTS)} (a robot of apf_mj.robots)",
+            rules=(
+                (
+                    lambda v: isinstance(v, dict) or v in robot_names(),
+                    f"one of {robot_names()} (a robot of apf_mj.robots), or a table "
+                    "{ urdf = FILE, base_link, tip_link } or { mjcf = FILE, base_body, "
+                    "tip_body or tip_site }",
+                ),
+            ),
+            doc="a registered arm's name, or an arm read from its URDF or MJCF file",
         ),
         Key("tool", "table", doc="[tool]: a capsule on the flange"),
         Key("start", "table", REQUIRED, missing="a table (it is missing)"),
@@ -294,6 +301,83 @@ def _read_obstacles(r: Reader, listed: list) -> tuple[tuple, tuple]:
     return tuple(o for o, _ in read), paths
 
 
+#: ``robot = { urdf = ... }``: an arm from its URDF.
+ROBOT_URDF = Table(
+    "robot (a URDF)",
+    (
+        Key("urdf", "str", REQUIRED, expected="the URDF file (relative to this file)"),
+        Key("base_link", "str", REQUIRED, expected="the name of the chain's base link"),
+        Key("tip_link", "str", REQUIRED, expected="the name of the chain's tip link (the flange)"),
+        Key("srdf", "str", "", expected="an SRDF file (its disable_collisions, group states)"),
+        Key("package_path", "array", [], expected="folders where package:// URIs are found"),
+        Key("name", "str", "", expected="the robot's name (default: the file's)"),
+    ),
+)
+#: ``robot = { mjcf = ... }``: an arm from its MJCF.
+ROBOT_MJCF = Table(
+    "robot (an MJCF)",
+    (
+        Key("mjcf", "str", REQUIRED, expected="the MJCF file (relative to this file)"),
+        Key("base_body", "str", REQUIRED, expected="the name of the chain's base body"),
+        Key("tip_body", "str", "", expected="the name of the chain's tip body (the flange)"),
+        Key("tip_site", "str", "", expected="a site that is the flange (instead of tip_body)"),
+        Key("name", "str", "", expected="the robot's name (default: the model's)"),
+    ),
+)
+
+
+def read_robot(r: Reader, value: Any, path: str | Path | None) -> tuple[str, RobotSource | None]:
+    """A scenario's ``robot``: (the name, None) for a registered arm; (its name, its
+    :class:`~apf_mj.robots.RobotSource`) for one read from a file, which is read here, so a
+    bad file is an error of this scenario (the key ``robot``, the file's own message)."""
+    if isinstance(value, str):
+        return value, None
+    folder = Path(path).resolve().parent if path is not None else Path.cwd()
+
+    def file(key: str, name: str) -> str:
+        target = Path(os.path.expanduser(name))
+        target = target if target.is_absolute() else folder / target
+        if not target.is_file():
+            r.fail(f"robot.{key}", f"an existing file (there is none at {target})", name)
+        return str(target.resolve())
+
+    if "urdf" in value:
+        v = read_table(r, value, ROBOT_URDF, "robot.")
+        for k, p in enumerate(v["package_path"]):
+            if not isinstance(p, str):
+                r.fail(f"robot.package_path[{k}]", "a folder name (a string)", p)
+        source = RobotSource(
+            "urdf",
+            file("urdf", v["urdf"]),
+            v["base_link"],
+            v["tip_link"],
+            srdf=file("srdf", v["srdf"]) if v["srdf"] else "",
+            package_path=tuple(str(folder / os.path.expanduser(p)) for p in v["package_path"]),
+            name=v["name"],
+        )
+    elif "mjcf" in value:
+        v = read_table(r, value, ROBOT_MJCF, "robot.")
+        if bool(v["tip_body"]) == bool(v["tip_site"]):
+            r.fail("robot.tip_body", "tip_body or tip_site (one of them)")
+        source = RobotSource(
+            "mjcf",
+            file("mjcf", v["mjcf"]),
+            v["base_body"],
+            v["tip_body"],
+            tip_site=v["tip_site"],
+            name=v["name"],
+        )
+    else:
+        r.fail("robot", "a table with a urdf or an mjcf key", sorted(value))
+    try:
+        robot = load_robot(source)
+    except RobotFileError as exc:
+        r.fail("robot", f"a robot file apf-mj can read ({exc})")
+    if robot.name in robot_names():
+        r.fail("robot.name", f"a name other than the registered arms' {robot_names()}", robot.name)
+    return robot.name, source
+
+
 def _read_tool(r: Reader, d: dict | None) -> Tool | None:
     if d is None:
         return None
@@ -389,7 +473,12 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
     r = Reader(path)
     top = read_table(r, data, TOP)
     tool = _read_tool(r, top["tool"])
-    arm = r.robot = ROBOTS[top["robot"]].with_tool(tool)
+    robot_name, robot_source = read_robot(r, top["robot"], path)
+    try:
+        base_arm = load_robot(robot_source) if robot_source else get_robot(robot_name)
+    except RobotFileError as exc:  # a packaged arm whose package is missing
+        r.fail("robot", f"a robot apf-mj can load ({exc})", robot_name)
+    arm = r.robot = base_arm.with_tool(tool)
     start = _read_start(r, top["start"], arm)
     goal_path = _read_goal_path(r, top["goal_path"], path)
     goal, goal_q = _read_goal(r, top["goal"], goal_path, arm)
@@ -405,7 +494,8 @@ def scenario_from_dict(data: dict, path: str | Path | None = None) -> Scenario:
         planner=planner,
         simulation=simulation,
         description=top["description"],
-        robot=top["robot"],
+        robot=robot_name,
+        robot_source=robot_source,
         goal_q=goal_q,
         path=None if path is None else str(path),
         tool=tool,

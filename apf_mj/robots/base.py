@@ -59,7 +59,10 @@ class LinkGeom:
 
     ``size`` follows MuJoCo's convention: box half-sizes (3), sphere (radius,), cylinder and
     capsule (radius, half length) along the geom's z; a mesh's is (). ``mesh`` is the absolute
-    path of an STL or OBJ file, scaled by ``scale``; ``rgba`` only colours visuals.
+    path of an STL or OBJ file, scaled by ``scale``; ``rgba`` only colours visuals. ``body`` is
+    the file's own link (or body) the geom belongs to: several of them may ride on one joint
+    frame (a hand fixed to the last link), and the self-collision matrix
+    (:attr:`Robot.disabled_links`) is the file's, link by link.
     """
 
     link: int
@@ -71,6 +74,7 @@ class LinkGeom:
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
     name: str = ""
     rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
+    body: str = ""
 
     def __post_init__(self):
         if self.shape not in GEOM_SHAPES:
@@ -198,6 +202,9 @@ class Robot:
         inertials: per link 1..n from the file, or None (a cylinder on the longest capsule).
         disabled_pairs: link pairs (0: the base, 1..n) never checked for self-collision (an
             SRDF's ``disable_collisions``, or sampled): for the capsules and the file's geoms.
+        disabled_links: pairs of the file's own links (:attr:`LinkGeom.body`) whose geoms are
+            never checked against each other: an SRDF's ``disable_collisions``, or the pairs
+            :mod:`apf_mj.robots.collision_matrix` samples as MoveIt's Setup Assistant does.
         source: where the description came from (a file path), for summaries; "" built in.
         capsule_excess: per capsule, its fitted excess volume over the geometry it encloses
             (capsule volume / enclosed volume - 1), or () when the capsules were not fitted.
@@ -230,6 +237,7 @@ class Robot:
     visual_geoms: tuple[LinkGeom, ...] = ()
     inertials: tuple[Inertial, ...] | None = None
     disabled_pairs: tuple[tuple[int, int], ...] = ()
+    disabled_links: tuple[tuple[str, str], ...] = ()
     source: str = ""
     capsule_excess: tuple[float, ...] = ()
     notes: tuple[str, ...] = ()

@@ -1,6 +1,7 @@
 """Inverse kinematics of any registered arm: :func:`ik_all` and :func:`ik_solutions` call the
 robot's own solver (:attr:`~apf_mj.robots.Robot.ik`): the UR arms' closed form
-(:mod:`apf_mj.robots.ik_ur`), the iiwa's SEW one (:mod:`apf_mj.robots.ik_sew`).
+(:mod:`apf_mj.robots.ik_ur`), the iiwa's SEW one (:mod:`apf_mj.robots.ik_sew`), a file arm's
+numerical one (:mod:`apf_mj.robots.ik_numeric`), which also serves any arm whose ``ik`` is None.
 
 The closed form's names are re-exported here (:class:`URInverseKinematics`,
 :class:`UnreachablePoseError`, :func:`wrap_angle`, :data:`MAX_WRIST_REACH`). This module sits
@@ -8,6 +9,8 @@ above the registry (:mod:`apf_mj.robots`), which the solvers below it never impo
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
@@ -37,13 +40,24 @@ def _robot(robot):
     return get_robot(robot) if isinstance(robot, str) else robot
 
 
+@functools.lru_cache(maxsize=16)
+def _numeric(robot):
+    """:class:`~apf_mj.robots.ik_numeric.NumericIK` of a robot whose ``ik`` is None (with its
+    tool: TCP poses)."""
+    from .base import ToolIK
+    from .ik_numeric import NumericIK
+
+    bare = NumericIK(robot.chain, robot.joint_ranges, robot.flange_matrix, name=robot.name)
+    return bare if robot.tool is None else ToolIK(bare, robot.tool)
+
+
 def _run(pose, robot=None, **kw) -> tuple[np.ndarray, str]:
     r = _robot(robot)
     solver = r.ik
     if isinstance(solver, URInverseKinematics):
         return solver.solve(pose, **kw)
-    if solver is None:
-        raise ValueError(f"robot {r.name!r} has no inverse kinematics (its Robot.ik is None)")
+    if solver is None:  # no closed form: the numerical solver of its chain
+        solver = _numeric(r)
     # Another arm's own solver: called with the pose only (the keywords are the closed form's).
     sols = np.asarray(solver(_check_pose(pose)), dtype=float).reshape(-1, r.njoints)
     return sols, "" if len(sols) else f"no inverse-kinematics solution for the {r.name}"
@@ -70,7 +84,7 @@ def ik_all(pose: np.ndarray, robot=None, *, q6_free: float = 0.0, tol: float = 1
         rounding to 1e-9 rad. Empty (shape (0, 6)) when the pose is unreachable.
 
     Raises:
-        ValueError: pose is not a finite 4x4 array, or the robot has no IK.
+        ValueError: pose is not a finite 4x4 array.
     """
     return _run(pose, robot, q6_free=q6_free, tol=tol)[0]
 
@@ -83,7 +97,7 @@ def ik_solutions(pose: np.ndarray, robot=None, **kw) -> np.ndarray:
 
     Raises:
         UnreachablePoseError: no solution; the message says why (out of reach, no real q1, ...).
-        ValueError: pose is not a finite 4x4 array, or the robot has no IK.
+        ValueError: pose is not a finite 4x4 array.
     """
     sols, reason = _run(pose, robot, **kw)
     if len(sols) == 0:

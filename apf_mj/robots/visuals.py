@@ -33,7 +33,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import IIWA7, UR5, Capsule, Robot
+from .base import Capsule, Robot
+from .iiwa7 import IIWA7
+from .ur5 import UR5
 
 __all__ = [
     "Material",
@@ -182,6 +184,7 @@ def ur_style(robot: Robot) -> VisualStyle:
     (:func:`apf_mj.robots._ur.ur_capsules`): every size from its capsules and DH table."""
     c = {cap.name: cap for cap in _arm_capsules(robot)}
     t = robot.dh
+    assert t is not None  # the UR look is drawn from a DH table
     d1, d5 = t.d[0], t.d[4]
     s = -c["shoulder"].p1[1]  # the upper arm's offset along joint 2's axis
     f = c["forearm"].p0[2]  # the forearm's offset
@@ -255,6 +258,7 @@ def iiwa_style(robot: Robot) -> VisualStyle:
     for name in ("link1", "link3", "link5"):
         cap = c[name]
         r, u = IIWA_ROLL_RATIO * cap.radius, _unit(cap.p0, cap.p1)
+        assert robot.dh is not None  # the iiwa look is drawn from a DH table
         bottom = (0, 0, 2 * base_half - robot.dh.d[0]) if cap.link == 1 else cap.p0
         b.add(name, cap.link, "cylinder", bottom, cap.p1, r, "robot_link")
         b.add(f"{name}_top", cap.link, "sphere", cap.p1, None, r, "robot_link")
@@ -269,6 +273,7 @@ def iiwa_style(robot: Robot) -> VisualStyle:
     # Link 7: the flange disk, from the end of link 6's segment to the flange plane, a seam at
     # joint 7 and a steel face.
     n, l6 = robot.njoints, c["link6"]
+    assert robot.dh is not None
     thick = robot.dh.d[n - 1] - float(np.linalg.norm(np.subtract(l6.p1, l6.p0)))
     rf = IIWA_FLANGE_RATIO * l6.radius
     b.add("link7", n, "cylinder", (0, 0, -thick), (0, 0, -0.35 * thick), rf, "robot_link")
