@@ -52,6 +52,9 @@ ROBOT_SCENES: tuple[tuple[str, dict], ...] = (
     ("ur10_gantry", {"self_collision": True}),
     ("iiwa7_sphere", {}),
     ("iiwa7_gantry", {}),
+    ("panda_sphere", {}),
+    ("panda_gantry", {}),
+    ("jaco_sphere", {}),
 )
 
 

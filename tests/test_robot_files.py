@@ -367,3 +367,32 @@ def test_packaged_arm_scenarios_reach_without_contacts(name):
     res, _ = run_episode(load_scenario(name))
     assert res.outcome == "reached", res.reason
     assert res.contacts == res.self_contacts == res.floor_contacts == 0
+
+
+@needs_erd
+def test_a_pose_start_with_ik_all_on_the_panda(tmp_path):
+    """ik = "all" on a 7-axis file arm: the numerical IK's solutions are the starts, each
+    reproducing the pose."""
+    from apf_mj import load_scenario
+
+    start = 'position = [0.4, 0.3, 0.5]\neuler_zyx = [0, 0, 3.14159]\nik = "all"'
+    sc = load_scenario(_scenario(tmp_path, '"panda"', start, "q = [-1, 0.2, 0, -1.8, 0, 2, 0.785]"))
+    starts = sc.start_configurations()
+    assert len(starts) > 8
+    pose = sc.start.pose.matrix()
+    for q in starts:
+        np.testing.assert_allclose(sc.robot_description.flange_pose(q), pose, atol=1e-8)
+
+
+def test_dm_env_runs_a_file_arm():
+    """dm_env's task and APF policy run on the Jaco to the end of its episode at the goal."""
+    from apf_mj.dm_env import APFPolicy, load
+
+    env = load("jaco_sphere")
+    policy = APFPolicy(env)
+    ts = env.reset()
+    for _ in range(3000):
+        ts = env.step(policy(ts))
+        if ts.last():
+            break
+    assert ts.last() and ts.reward > -0.01
