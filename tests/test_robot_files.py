@@ -40,13 +40,17 @@ def _random_q(robot, n, seed=0):
 
 
 @needs_erd
-def test_ur5_urdf_flange_equals_builtin():
-    """ROS's ur5_robot.urdf from ``base`` (below base_link, turned 180 deg about z) to tool0
-    gives the built-in UR5's flange pose to 1e-10."""
-    r = load_robot(_ur5_source())
+@pytest.mark.parametrize("name", ["ur3", "ur5", "ur10"])
+def test_ur_urdfs_flange_equals_builtin(name):
+    """ROS's urN_robot.urdf from ``base`` (below base_link, turned 180 deg about z) to tool0
+    gives the built-in arm's flange pose to 1e-10 m."""
+    assert SHARE is not None
+    path = SHARE / "robots" / "ur_description" / "urdf" / f"{name}_robot.urdf"
+    r = load_robot(RobotSource("urdf", str(path), "base", "tool0", name=f"{name}_urdf"))
+    builtin = get_robot(name)
     assert r.njoints == 6 and r.dh is None
-    for q in _random_q(UR5, 50):
-        np.testing.assert_allclose(r.flange_pose(q), UR5.flange_pose(q), atol=1e-10)
+    for q in _random_q(builtin, 50):
+        np.testing.assert_allclose(r.flange_pose(q), builtin.flange_pose(q), atol=1e-10)
 
 
 @needs_erd
@@ -396,3 +400,33 @@ def test_dm_env_runs_a_file_arm():
         if ts.last():
             break
     assert ts.last() and ts.reward > -0.01
+
+
+_CUBE_OBJ = "".join(
+    f"v {x} {y} {z}\n" for x in (-0.02, 0.03) for y in (-0.02, 0.02) for z in (0, 0.2)
+) + ("f 1 2 4 3\nf 5 7 8 6\nf 1 5 6 2\nf 3 4 8 7\nf 1 3 7 5\nf 2 6 8 4\n")
+
+
+def test_an_obj_mesh_and_xacro_leftovers_off_the_chain(tmp_path):
+    """An OBJ collision mesh gets a capsule enclosing its vertices; a link off the chain named
+    with a xacro leftover rides on its parent."""
+    (tmp_path / "box.obj").write_text(_CUBE_OBJ)
+    text = _TWO_LINKS.format(kind="revolute").replace(
+        '<sphere radius="0.05"/>', '<mesh filename="box.obj" scale="1 1 1"/>'
+    )
+    text = text.replace(
+        "</robot>",
+        '<link name="${prefix}extra"/><joint name="${prefix}fix" type="fixed">'
+        '<parent link="b"/><child link="${prefix}extra"/></joint></robot>',
+    )
+    r = load_robot(RobotSource("urdf", str(_urdf(tmp_path, text)), "a", "b"))
+    (g,) = r.collision_geoms
+    assert g.shape == "mesh" and g.mesh == str((tmp_path / "box.obj").resolve())
+    corners = np.array([[x, y, z] for x in (-0.02, 0.03) for y in (-0.02, 0.02) for z in (0, 0.2)])
+    rot = np.empty(9)  # the mesh in joint frame 1 (z along the joint's y axis)
+    mujoco.mju_quat2Mat(rot, np.array(g.quat))
+    corners = corners @ rot.reshape(3, 3).T + np.array(g.pos)
+    inside = np.zeros(8, bool)
+    for c in r.capsules:
+        inside |= segment_distance(corners, c.p0, c.p1) <= c.radius + 1e-9
+    assert inside.all()
