@@ -22,7 +22,16 @@ from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from apf_mj.fields import LiteralGantryField, literal_force  # noqa: E402
-from apf_mj.obstacles import ALL_KINDS, KINDS, Box, Floor, Gantry, Obstacle, Sphere  # noqa: E402
+from apf_mj.obstacles import (  # noqa: E402
+    ALL_KINDS,
+    KINDS,
+    Box,
+    Cylinder,
+    Floor,
+    Gantry,
+    Obstacle,
+    Sphere,
+)
 from apf_mj.obstacles.base import MAX_PACK, VALUE_KINDS  # noqa: E402
 
 PROPERTY = settings(max_examples=150, derandomize=True, deadline=None, database=None)
@@ -59,11 +68,29 @@ def boxes(draw):
 
 
 @st.composite
+def cylinders(draw):
+    how = draw(st.sampled_from(["aligned", "euler", "quat"]))
+    r, h = draw(length), draw(length)
+    if how == "euler":
+        return Cylinder(draw(vec3), r, h, euler_zyx=draw(st.tuples(angle, angle, angle)))
+    if how == "quat":
+        q = draw(st.tuples(coord, coord, coord, coord).filter(lambda q: max(map(abs, q)) > 0.05))
+        return Cylinder(draw(vec3), r, h, quat=q)
+    return Cylinder(draw(vec3), r, h)
+
+
+@st.composite
 def floors(draw):
     return Floor(draw(coord))
 
 
-OBSTACLES = {Sphere: spheres(), Gantry: gantries(), Box: boxes(), Floor: floors()}
+OBSTACLES = {
+    Sphere: spheres(),
+    Gantry: gantries(),
+    Box: boxes(),
+    Cylinder: cylinders(),
+    Floor: floors(),
+}
 
 
 def test_every_kind_has_a_strategy():
@@ -77,8 +104,8 @@ def obstacle_and_point(draw, kind):
     obs = draw(OBSTACLES[kind])
     centre = np.asarray(getattr(obs, "center", (0.0, 0.0, obs.height if kind is Floor else 0)))
     off = np.asarray(draw(st.tuples(*[st.floats(-2.0, 2.0)] * 3)))
-    if kind in (Gantry, Box) and draw(st.booleans()):
-        if kind is Gantry and draw(st.booleans()):
+    if kind in (Gantry, Box, Cylinder) and draw(st.booleans()):
+        if kind in (Gantry, Cylinder) and draw(st.booleans()):
             off[:2] = 0.0  # on the axis
         return obs, obs.from_local(off)
     return obs, centre + off
@@ -104,7 +131,7 @@ def _near_kink(obs: Obstacle, p, eps: float) -> bool:
 # ---------------------------------------------------------------------------------------------
 # The registry and the declarations.
 def test_registry():
-    assert list(KINDS) == ["sphere", "gantry", "box"]
+    assert list(KINDS) == ["sphere", "gantry", "box", "cylinder"]
     assert ALL_KINDS == (*KINDS.values(), Floor)
     for name, cls in KINDS.items():
         assert cls.KIND == name and issubclass(cls, Obstacle)
@@ -188,8 +215,9 @@ def test_kernel_normal_is_the_distance_gradient(kind, data):
         Sphere((0.1, 0.2, 0.3), 0.25),
         Gantry((0.1, -0.2, 0.4), (0.3, 1.0, 0.4), 0.4, 0.7, 0.3),
         Box((0.1, 0.2, 0.3), (0.3, 0.5, 0.2), euler_zyx=(0.4, -0.3, 0.2)),
+        Cylinder((0.1, 0.2, 0.3), 0.2, 0.4, euler_zyx=(0.4, -0.3, 0.2)),
     ],
-    ids=["sphere", "gantry", "box"],
+    ids=["sphere", "gantry", "box", "cylinder"],
 )
 def test_gradient_check_covers_most_points(obs):
     """The kink filter of the gradient test leaves most points in (it is not vacuous)."""

@@ -4,6 +4,8 @@
 * :class:`Gantry`: a hollow cylinder (CT/PET gantry); exact meridian-plane distance, MuJoCo ring
   of convex sector prisms that errs on the safe side by at most :attr:`Gantry.chord_error`.
 * :class:`Box`: a solid box, axis-aligned or rotated (exact everywhere, MuJoCo box geom).
+* :class:`Cylinder`: a solid capped cylinder of any orientation (exact everywhere, MuJoCo
+  cylinder geom).
 * :class:`Floor`: the floor plane, for the planner (the scene adds its MuJoCo plane).
 * :func:`capsule_points`: points evenly spaced along a capsule's segment.
 
@@ -15,6 +17,7 @@ position in it.
 
 from .base import Obstacle, Param, capsule_points
 from .box import Box
+from .cylinder import Cylinder
 from .floor import Floor
 from .gantry import Gantry
 from .sphere import Sphere
@@ -24,6 +27,7 @@ KINDS: dict[str, type[Obstacle]] = {
     "sphere": Sphere,
     "gantry": Gantry,
     "box": Box,
+    "cylinder": Cylinder,
 }
 
 #: Every obstacle class with compiled kernels: the registered kinds in order, then the floor.
@@ -33,6 +37,7 @@ __all__ = [
     "ALL_KINDS",
     "KINDS",
     "Box",
+    "Cylinder",
     "Floor",
     "Gantry",
     "Obstacle",
