@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from apf_mj.kernels import geometry, kinematics
 from apf_mj.kernels.layout import JOINT
 from apf_mj.local_minimum import LocalMinimumDetector
-from apf_mj.obstacles import ALL_KINDS, Box, Floor, Gantry, Sphere
+from apf_mj.obstacles import ALL_KINDS, Box, Cylinder, Floor, Gantry, Sphere
 from apf_mj.robots import ROBOTS
 from apf_mj.robots.chain import Chain
 from apf_mj.robots.dh import DHTable, fk_frames
@@ -92,6 +92,7 @@ def _obstacles():
             center=(0.65, 0.6, 0.2), axis=(0, 1, 0.2), bore_radius=0.5, outer_radius=0.9, length=0.5
         ),
         Box(center=(0.5, -0.3, 0.2), size=(0.6, 0.4, 0.3), euler_zyx=(0.4, 0.2, -0.1)),
+        Cylinder(center=(0.3, 0.4, 0.5), radius=0.08, length=0.3, euler_zyx=(0.2, 0.9, 0.1)),
         Floor(),
     ]
 
