@@ -420,7 +420,10 @@ def _cmd_feasible(args) -> int:
 
     require_ompl()  # a clear error before any work when OMPL is missing
     checker = ValidityChecker.for_robot(
-        scenario.robot_description, scenario.obstacles, margin=scenario.planner.ompl_margin
+        scenario.robot_description,
+        scenario.obstacles,
+        margin=scenario.planner.ompl_margin,
+        floor_height=scenario.planner.floor_height,
     )
     ok = True
     for i in indices:

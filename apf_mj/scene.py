@@ -215,6 +215,7 @@ def build_scene(scenario: Scenario, *, goal_marker: bool | None = None) -> Scene
         name="floor",
         type=mujoco.mjtGeom.mjGEOM_PLANE,
         size=[3, 3, 0.05],
+        pos=[0, 0, scenario.planner.floor_height],
         material="floor",
         contype=2,
         conaffinity=1,

@@ -69,6 +69,7 @@ PLANNER_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "mink_min_distance": (0.0, _DIST, False),
     "mink_detection_distance": (0.0, _DIST, False),
     "floor_influence_distance": (0.0, _DIST, True),  # divides the floor clearance
+    "floor_height": (-100.0, 100.0, False),  # [m] in the base frame
     "k_joint_limit": (0.0, _GAIN, False),
     "joint_limit_distance": (0.0, 10.0, True),  # [rad] divides the distance to a limit
     "self_influence_distance": (0.0, _DIST, True),  # divides the self clearance
@@ -133,6 +134,10 @@ PLANNER_CHOICES: dict[str, tuple[str, ...]] = {
     "implementation": IMPLEMENTATIONS,
     "gantry_field": FIELD_VARIANTS,
 }
+
+
+#: The float settings that may be negative (within their PLANNER_BOUNDS).
+SIGNED = frozenset({"floor_height"})
 
 
 def _number_fault(value) -> str | None:
@@ -207,6 +212,10 @@ class PlannerSettings:
     mink_detection_distance: float = 0.1  # [m] collision_detection_distance
     avoid_floor: bool = True  # repel links 2..n from the floor plane z = 0 too ...
     floor_influence_distance: float = 0.03  # [m] ... within this clearance
+    # [m] the floor plane's height in the base frame: MuJoCo's floor, the planner's floor field
+    # and the validity checker's floor all sit there (below 0: an arm on a pedestal, as
+    # MotionBenchMaker's UR5 at -0.9144 m)
+    floor_height: float = 0.0
     # Joint limits (README, "Joint limits"): a joint within rho_q of a limit of its range is
     # pushed back by k_q (1/d - 1/rho_q), Eq. (12) in joint space (k_q = 0: clamp only)
     k_joint_limit: float = 0.01  # k_q
@@ -247,6 +256,8 @@ class PlannerSettings:
         for f in fields(self):
             value = getattr(self, f.name)
             fault = _TYPE_FAULTS[getattr(f.type, "__name__", f.type)](value)
+            if f.name in SIGNED and fault == "a finite number >= 0" and math.isfinite(value):
+                fault = None  # a height may be below the base: PLANNER_BOUNDS bound it
             if fault is not None:
                 raise ValueError(f"{f.name}: expected {fault}, got {value!r}")
         for name, choices in PLANNER_CHOICES.items():

@@ -234,6 +234,7 @@ def solve(
     checker: ValidityChecker | None = None,
     goal_margin: float | None = None,
     goal_radius: float = 0.0,
+    floor_height: float = 0.0,
 ) -> Feasibility:
     """The oracle's answer for ``robot`` (a Robot) from ``q_start`` [rad] to the flange pose
     ``goal`` (a Pose) among ``obstacles``, within ``budget`` [s] of search, OMPL seeded with
@@ -255,7 +256,9 @@ def solve(
     if checker is None:
         if margin is None:
             raise ValueError("solve: give a margin [m] or a checker")
-        checker = ValidityChecker.for_robot(robot, obstacles, margin=margin)
+        checker = ValidityChecker.for_robot(
+            robot, obstacles, margin=margin, floor_height=floor_height
+        )
     t0 = time.perf_counter()  # the query, not the checker's set-up (and kernel compilation)
     q_start = np.asarray(q_start, dtype=float)
     checks0 = checker.states_checked
@@ -418,4 +421,5 @@ def check_feasibility(
         checker=checker,
         goal_margin=ps.ompl_goal_margin,
         goal_radius=ps.ompl_goal_radius,
+        floor_height=ps.floor_height,
     )

@@ -102,6 +102,7 @@ class ValidityChecker:
         motion_step: [m] the largest displacement of a link point between checked states.
         self_margin: [m] the clearance every self-collision pair keeps (None: no
             self-collision check).
+        floor_height: [m] the floor plane's height (the scenario's ``planner.floor_height``).
 
     Attributes:
         reach: R_j of :func:`reach_bounds` [m], shape (n,).
@@ -121,6 +122,7 @@ class ValidityChecker:
         spacing: float = DEFAULT_SPACING,
         motion_step: float = DEFAULT_MOTION_STEP,
         self_margin: float | None = DEFAULT_SELF_MARGIN,
+        floor_height: float = 0.0,
     ):
         global _KV
         from ..kernels import validity as kernels
@@ -158,7 +160,11 @@ class ValidityChecker:
                 pack_field(o, literal=False, influence=1.0, links=every, counts=True)
                 for o in obstacles
             ]
-            + [pack_field(Floor(), literal=False, influence=1.0, links=not_first, counts=False)]
+            + [
+                pack_field(
+                    Floor(floor_height), literal=False, influence=1.0, links=not_first, counts=False
+                )
+            ]
         )
         # MuJoCo's collision geometry may add material (the gantry's prisms: chord_error)
         self.allowance = np.array(

@@ -129,7 +129,7 @@ def field_table(obstacles, settings: PlannerSettings, njoints: int) -> list[Plan
         for o in obstacles
     ]
     if settings.avoid_floor:
-        floor = Floor()
+        floor = Floor(settings.floor_height)
         table.append(
             PlannerField(
                 floor,

@@ -284,7 +284,9 @@ class GuidedAPFPlanner:
             self._checkers.clear()
             self._stale = False
         if margin not in self._checkers:
-            self._checkers[margin] = ValidityChecker(self._kin, self.obstacles, margin=margin)
+            self._checkers[margin] = ValidityChecker(
+                self._kin, self.obstacles, margin=margin, floor_height=self.settings.floor_height
+            )
         if margin == self.settings.ompl_margin:
             self.checker = self._checkers[margin]
         return self._checkers[margin]

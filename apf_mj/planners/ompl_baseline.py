@@ -68,7 +68,9 @@ class OmplPlanner:
         from ..global_planning.validity import ValidityChecker
 
         if margin not in self._checkers:
-            self._checkers[margin] = ValidityChecker(self.kin, self.obstacles, margin=margin)
+            self._checkers[margin] = ValidityChecker(
+                self.kin, self.obstacles, margin=margin, floor_height=self.settings.floor_height
+            )
         return self._checkers[margin]
 
     @property

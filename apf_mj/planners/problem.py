@@ -120,6 +120,7 @@ class Problem:
             name="floor",
             type=mujoco.mjtGeom.mjGEOM_PLANE,
             size=[3, 3, 0.05],
+            pos=[0, 0, self.settings.floor_height],
             contype=2,
             conaffinity=1,
         )

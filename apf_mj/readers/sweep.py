@@ -100,6 +100,13 @@ TOP = Table(
         Key("start", "table", {}, doc="[start]: ranges of the start"),
         Key("goal", "table", {}, doc="[goal]: ranges of the goal pose"),
         Key("obstacles", "array", [], expected="an array of tables ([[obstacles]])"),
+        Key("variation", "table", doc="[variation]: the scene's random poses (MotionBenchMaker)"),
+        Key(
+            "goal_query",
+            "tables",
+            expected="an array of tables ([[goal_query]]): goals relative to an obstacle",
+            doc="[[goal_query]]: goals relative to an obstacle (MotionBenchMaker's queries)",
+        ),
         Key("planner", "table", doc="[planner]: settings of every variant, over the base's"),
         Key("variants", "table", {}, doc="[variants]: a grid over planner settings"),
         Key(
@@ -219,6 +226,113 @@ def _read_goal(r: Reader, d: dict, base: Scenario) -> tuple:
             "goal.position_low", "no goal ranges: the base scenario's goal follows its [goal_path]"
         )
     return pos, eul
+
+
+#: ``[variation]``: the scene's world pose noise and the frame it acts in.
+VARIATION = Table(
+    "[variation]",
+    (
+        Key("frame_position", "array", [0.0, 0.0, 0.0], expected="three numbers [m]"),
+        Key("frame_quat", "array", [1.0, 0.0, 0.0, 0.0], expected="a quaternion (w, x, y, z)"),
+        Key("world_position", "array", expected="three numbers >= 0 [m] (half-widths or sigmas)"),
+        Key("world_rpy", "array", [0.0, 0.0, 0.0], expected="three numbers >= 0 [rad]"),
+        Key("distribution", "str", "uniform", choices=("uniform", "gaussian")),
+        Key("objects", "tables", expected="an array of tables ([[variation.objects]])"),
+    ),
+)
+#: ``[[variation.objects]]``: one pose noise for each listed obstacle.
+VARIATION_OBJECTS = Table(
+    "[[variation.objects]]",
+    (
+        Key("indices", "array", REQUIRED, expected="obstacle indices (whole numbers)"),
+        Key("position", "array", REQUIRED, expected="three numbers >= 0 [m]"),
+        Key("rpy", "array", [0.0, 0.0, 0.0], expected="three numbers >= 0 [rad]"),
+        Key("distribution", "str", "uniform", choices=("uniform", "gaussian")),
+    ),
+)
+#: ``[[goal_query]]``: a goal pose in an obstacle's frame.
+GOAL_QUERY = Table(
+    "[[goal_query]]",
+    (
+        Key("obstacle", "int", REQUIRED, bounds=(0, None), expected="an obstacle index"),
+        Key("position", "array", REQUIRED, expected="three numbers [m] (in the obstacle's frame)"),
+        Key("quat", "array", [1.0, 0.0, 0.0, 0.0], expected="a quaternion (w, x, y, z)"),
+        Key("name", "str", "", doc="which query (a label)"),
+    ),
+)
+
+
+def _numbers(r: Reader, v: Any, key: str, n: int, *, nonneg: bool = False) -> tuple[float, ...]:
+    ok = isinstance(v, list) and len(v) == n
+    ok = ok and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+    ok = ok and all(math.isfinite(x) and (x >= 0 or not nonneg) for x in v)
+    if not ok:
+        r.fail(key, f"{n} finite numbers" + (" >= 0" if nonneg else ""), v)
+    return tuple(float(x) for x in v)
+
+
+def _quat(r: Reader, v: Any, key: str) -> tuple[float, float, float, float]:
+    q = np.asarray(_numbers(r, v, key, 4))
+    if not np.linalg.norm(q) > 1e-9:
+        r.fail(key, "a non-zero quaternion (w, x, y, z)", v)
+    q = q / np.linalg.norm(q)
+    return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+
+
+def _read_variation(r: Reader, d: dict | None, top: dict, base: Scenario):
+    """The ``[variation]`` and ``[[goal_query]]`` tables (:mod:`apf_mj.sweep.variation`)."""
+    from ..sweep.variation import GoalQuery, PoseNoise, SceneVariation
+
+    n = len(base.obstacles)
+    variation = None
+    if d is not None:
+        v = read_table(r, d, VARIATION, "variation.")
+        world = None
+        if v["world_position"] is not None:
+            world = PoseNoise(
+                _numbers(r, v["world_position"], "variation.world_position", 3, nonneg=True),  # type: ignore[arg-type]
+                _numbers(r, v["world_rpy"], "variation.world_rpy", 3, nonneg=True),  # type: ignore[arg-type]
+                v["distribution"],
+            )
+        objects = []
+        for k, od in enumerate(v["objects"] or []):
+            key = f"variation.objects[{k}]."
+            o = read_table(r, od, VARIATION_OBJECTS, key)
+            idx = o["indices"]
+            if not idx or not all(
+                isinstance(i, int) and not isinstance(i, bool) and 0 <= i < n for i in idx
+            ):
+                r.fail(key + "indices", f"obstacle indices in [0, {n - 1}]", idx)
+            noise = PoseNoise(
+                _numbers(r, o["position"], key + "position", 3, nonneg=True),  # type: ignore[arg-type]
+                _numbers(r, o["rpy"], key + "rpy", 3, nonneg=True),  # type: ignore[arg-type]
+                o["distribution"],
+            )
+            objects.append((tuple(idx), noise))
+        frame = (
+            _numbers(r, v["frame_position"], "variation.frame_position", 3),
+            _quat(r, v["frame_quat"], "variation.frame_quat"),
+        )
+        variation = SceneVariation(frame, world, tuple(objects))  # type: ignore[arg-type]
+    queries = []
+    for k, qd in enumerate(top["goal_query"] or []):
+        key = f"goal_query[{k}]."
+        q = read_table(r, qd, GOAL_QUERY, key)
+        if q["obstacle"] >= n:
+            r.fail(key + "obstacle", f"an obstacle index in [0, {n - 1}]", q["obstacle"])
+        queries.append(
+            GoalQuery(
+                q["obstacle"],
+                _numbers(r, q["position"], key + "position", 3),  # type: ignore[arg-type]
+                _quat(r, q["quat"], key + "quat"),
+                q["name"],
+            )
+        )
+    if queries and top["goal"]:
+        r.fail("goal_query", "goal queries or [goal] ranges, not both")
+    if queries and base.goal_path is not None:
+        r.fail("goal_query", "no goal queries: the base scenario's goal follows its [goal_path]")
+    return variation, tuple(queries)
 
 
 def _between(r: Reader, od: dict, key: str, kind, ranges: dict) -> tuple[Range | None, float]:
@@ -356,6 +470,7 @@ def load_sweep(path: str | Path) -> Sweep:
     goal_pos, goal_eul = _read_goal(r, top["goal"], base)
     read = [_read_obstacle(r, od, f"obstacles[{j}]", base) for j, od in enumerate(top["obstacles"])]
     ends = [e for _, e in read if e is not None]  # each moving obstacle's latest path end [s]
+    variation, queries = _read_variation(r, top["variation"], top, base)
     return _data().Sweep(
         name=top["name"],
         path=str(p),
@@ -374,6 +489,8 @@ def load_sweep(path: str | Path) -> Sweep:
         description=top["description"],
         reject_collisions=top["reject_collisions"],
         oracle=top["oracle"],
+        variation=variation,
+        goal_queries=queries,
         document=data,
         base_document=base_document,
     )

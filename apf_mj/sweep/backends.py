@@ -117,7 +117,10 @@ def _validity_checker(sc: Scenario, scene, margin: float | None = None):
         if len(checkers) > 64:
             checkers.clear()
         checkers[key] = ValidityChecker(
-            Kinematics(scene.model, sc.robot_description), sc.obstacles, margin=margin
+            Kinematics(scene.model, sc.robot_description),
+            sc.obstacles,
+            margin=margin,
+            floor_height=sc.planner.floor_height,
         )
     return checkers[key]
 

@@ -88,6 +88,9 @@ class Sweep:
     reject_collisions: bool = True
     #: False: no OMPL feasibility labels for the rows (the sweep key ``oracle``; faster).
     oracle: bool = True
+    #: MotionBenchMaker's scene variation and goal queries (:mod:`apf_mj.sweep.variation`).
+    variation: Any = None
+    goal_queries: tuple = ()
     document: dict = field(default_factory=dict, compare=False, repr=False)  # the parsed file
     base_document: dict = field(default_factory=dict, compare=False, repr=False)
 

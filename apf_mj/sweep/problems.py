@@ -13,6 +13,7 @@ import numpy as np
 from ..pose import Pose
 from ..scenario import Scenario, Start
 from .file import ObstacleRanges, Sweep, _drawn, _with_params
+from .variation import query_goal
 
 __all__ = ["problem"]
 
@@ -92,11 +93,20 @@ def problem(sweep: Sweep, i: int, checker: _Checker | None = None) -> tuple[Scen
                 obstacles[o.index] = replace(  # type: ignore[type-var]
                     obstacles[o.index], center=tuple(drawn.positions[0])
                 )
+        query = None
+        if sweep.variation is not None:
+            obstacles = sweep.variation.apply(obstacles, rng)
+        if sweep.goal_queries:
+            goal, query = query_goal(sweep.goal_queries, obstacles, rng)
+            sc = replace(sc, goal=goal, goal_q=None)
         sc = replace(sc, obstacles=tuple(obstacles), obstacle_paths=tuple(paths))
         ok, why = _valid(sc, checker, checker.ik)
         if ok or not sweep.reject_collisions or tries >= _MAX_TRIES:
             break
     params = _params(sc)
+    if sweep.goal_queries:
+        assert query is not None
+        params["goal_query"] = sweep.goal_queries[query].name or str(query)
     params["draws"] = tries
     params["problem_note"] = "" if ok else why
     return sc, params

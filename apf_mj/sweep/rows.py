@@ -132,6 +132,7 @@ _FIXED_TYPES = {
     "start_index": "int",
     "task_rows": "int",
     "draws": "int",
+    "goal_query": "str",
     "problem_note": "str",
     "feasible": "str",
     "feasible_reason": "str",
