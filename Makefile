@@ -15,7 +15,7 @@ PYTEST := MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev,plot,dm,ray,plan,robots]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,plot,dm,ray,plan,robots,mbm]"
 	touch $(STAMP)
 
 demo: $(STAMP)

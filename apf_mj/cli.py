@@ -834,7 +834,35 @@ def build_parser() -> argparse.ArgumentParser:
     )
     where.add_argument("--dir", metavar="DIR", help="write DIR/<robot>.xml")
     s.set_defaults(func=_cmd_model)
+
+    s = sub.add_parser(
+        "mbm",
+        help="import a MotionBenchMaker problem set: DIR/NAME.toml and DIR/NAME_sweep.toml",
+        description="Read a MotionBenchMaker problem spec (configs/problems/<set>_<robot>.yaml "
+        "of a motion_bench_maker checkout; its package:// paths resolve against that "
+        "checkout) and write its nominal scene as a scenario, DIR/NAME.toml, and a sweep "
+        "whose problems are drawn as MotionBenchMaker draws them, DIR/NAME_sweep.toml "
+        '(README, "Benchmarks").',
+    )
+    s.add_argument("problem", metavar="PROBLEM_YAML", help="the problem spec")
+    s.add_argument("--out", required=True, metavar="DIR", help="the folder to write")
+    s.add_argument(
+        "--samples",
+        type=_int_option(1),
+        default=None,
+        help="problems (default: the spec's samples)",
+    )
+    s.add_argument("--seed", type=_int_option(0), default=1, help="the sweep's seed (default 1)")
+    s.set_defaults(func=_cmd_mbm)
     return p
+
+
+def _cmd_mbm(args) -> int:
+    from .readers.mbm import import_problem
+
+    for path in import_problem(args.problem, args.out, samples=args.samples, seed=args.seed):
+        print(f"wrote {path}")
+    return 0
 
 
 def _error(msg: str) -> int:

@@ -127,7 +127,7 @@ class _Yaml:
 
     def __init__(self, path: Path):
         try:
-            import yaml
+            import yaml  # type: ignore[import-untyped]
         except ImportError:
             raise ScenarioError(
                 path, "(file)", 'PyYAML to read MotionBenchMaker files: pip install "apf-mj[mbm]"'
