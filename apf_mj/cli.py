@@ -853,6 +853,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="problems (default: the spec's samples)",
     )
     s.add_argument("--seed", type=_int_option(0), default=1, help="the sweep's seed (default 1)")
+    s.add_argument("--name", default=None, help="NAME of the files (default: the spec's name)")
     s.set_defaults(func=_cmd_mbm)
     return p
 
@@ -860,7 +861,10 @@ def build_parser() -> argparse.ArgumentParser:
 def _cmd_mbm(args) -> int:
     from .readers.mbm import import_problem
 
-    for path in import_problem(args.problem, args.out, samples=args.samples, seed=args.seed):
+    written = import_problem(
+        args.problem, args.out, samples=args.samples, seed=args.seed, name=args.name
+    )
+    for path in written:
         print(f"wrote {path}")
     return 0
 

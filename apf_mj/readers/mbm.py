@@ -482,14 +482,23 @@ def read_problem(path: str | Path) -> MbmProblem:
     return MbmProblem(path)
 
 
-def import_problem(path: str | Path, out: str | Path, *, samples: int | None = None, seed: int = 1):
+def import_problem(
+    path: str | Path,
+    out: str | Path,
+    *,
+    samples: int | None = None,
+    seed: int = 1,
+    name: str | None = None,
+):
     """Write ``OUT/NAME.toml`` (the nominal scene) and ``OUT/NAME_sweep.toml`` (the sweep) of a
-    MotionBenchMaker problem spec; return their paths. The scenario and the sweep are read back
-    (and so validated) before this returns."""
+    MotionBenchMaker problem spec (NAME: ``name``, default the spec's file name); return their
+    paths. The scenario and the sweep are read back (and so validated) before this returns."""
     from ..errors import writing
     from ..outputs import write_atomic
 
     p = read_problem(path)
+    if name is not None:
+        p.name = name
     out = Path(out)
     named = ", ".join(f.name for f in p.files.values())
     header = (

@@ -5,15 +5,19 @@ The file's collision shapes are primitives (a cylinder with a sphere at each end
 capsules), so the planner's capsules are those shapes exactly; its SRDF (``panda.srdf``) gives
 the self-collision matrix and the home pose (its group state "default"). The chain runs from
 ``panda_link0`` to ``panda_link8``, the flange; the hand (``panda_hand``) rides on link 7, its
-fingers held closed (joint value 0), and the file's DAE visuals are drawn as the collision
-shapes. :mod:`apf_mj.robots.files` says what the loader does with the rest.
+fingers held open (:data:`FINGER_OPEN`: a grasp's approach), and the file's DAE visuals are
+drawn as the collision shapes. :mod:`apf_mj.robots.files` says what the loader does with the rest.
 """
 
 from __future__ import annotations
 
 from .source import RobotFileError, RobotSource, example_robot_data_share
 
-__all__ = ["panda_source"]
+__all__ = ["FINGER_OPEN", "panda_source"]
+
+#: [m] each finger's opening: the file's upper limit, the hand open 8 cm (MotionBenchMaker's
+#: Panda holds them at 0.065 m, beyond the limit; VAMP ships it so too).
+FINGER_OPEN = 0.04
 
 
 def panda_source() -> RobotSource:
@@ -37,4 +41,5 @@ def panda_source() -> RobotSource:
         tip="panda_link8",
         srdf=str(folder / "srdf" / "panda.srdf"),
         name="panda",
+        joint_values=(("panda_finger_joint1", FINGER_OPEN), ("panda_finger_joint2", FINGER_OPEN)),
     )

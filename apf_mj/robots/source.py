@@ -69,6 +69,8 @@ class RobotSource:
             the self-collision pairs are then sampled).
         package_path: folders searched first for ``package://`` URIs.
         name: the robot's name (default: the file's robot or model name).
+        joint_values: (joint, value) of joints off the chain held at a value other than 0 [m or
+            rad] (a URDF's gripper fingers, open).
     """
 
     kind: str
@@ -79,6 +81,7 @@ class RobotSource:
     srdf: str = ""
     package_path: tuple[str, ...] = ()
     name: str = ""
+    joint_values: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self):
         if self.kind not in ("urdf", "mjcf"):

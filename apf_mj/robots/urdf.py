@@ -137,7 +137,8 @@ def read_urdf(source: RobotSource) -> ChainFile:
     for end, what in ((source.base, "base_link"), (source.tip, "tip_link")):
         if end not in links:
             doc.fail(f"{what} {end!r}", f"one of the file's links {sorted(links)[:12]}")
-    world = _world_poses(doc, links, joints)
+    held = dict(source.joint_values)
+    world = _world_poses(doc, links, joints, held)
     up, down = _path(doc, source, joints)
     frames = [world[source.base]]
     chain_joints, chain_links = [], [source.base]
@@ -159,7 +160,7 @@ def read_urdf(source: RobotSource) -> ChainFile:
         doc.fail(f"the chain {source.base!r} -> {source.tip!r}", "at least one revolute joint")
     base_inv = np.linalg.inv(frames[0])
     frames_arr = np.array([base_inv @ f for f in frames])
-    groups, notes = _groups(links, joints, chain_links, up)
+    groups, notes = _groups(links, joints, chain_links, up, held)
     found = ChainFile(
         path=str(path),
         name=source.name or doc.root.get("name") or path.stem,
@@ -195,8 +196,24 @@ def read_urdf(source: RobotSource) -> ChainFile:
     return found
 
 
-def _world_poses(doc: _Doc, links, joints) -> dict[str, np.ndarray]:
-    """Every link's pose at q = 0 in the root link's frame."""
+def _held(doc: _Doc, name: str, kind: str, el, value: float) -> np.ndarray:
+    """The motion of an off-chain joint held at ``value`` [m or rad] (a gripper's fingers)."""
+    t = np.eye(4)
+    if value == 0.0 or kind not in ("revolute", "continuous", "prismatic"):
+        return t
+    axis = doc.numbers(el.find("axis"), "xyz", 3, f"joint {name!r}", (1, 0, 0))
+    axis = axis / np.linalg.norm(axis)
+    if kind == "prismatic":
+        t[:3, 3] = value * axis
+    else:
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        t[:3, :3] = np.eye(3) + np.sin(value) * k + (1 - np.cos(value)) * (k @ k)
+    return t
+
+
+def _world_poses(doc: _Doc, links, joints, held: dict[str, float]) -> dict[str, np.ndarray]:
+    """Every link's pose at q = 0 (the joints in ``held`` at their values) in the root link's
+    frame."""
     world: dict[str, np.ndarray] = {}
 
     def pose(link: str, depth: int = 0) -> np.ndarray:
@@ -210,7 +227,8 @@ def _world_poses(doc: _Doc, links, joints) -> dict[str, np.ndarray]:
             name, _, parent, el = joints[link]
             if parent not in links:
                 doc.fail(f"joint {name!r} <parent link={parent!r}>", "a link of the file")
-            world[link] = pose(parent, depth + 1) @ doc.origin(el, f"joint {name!r}")
+            motion = _held(doc, name, joints[link][1], el, held.get(name, 0.0))
+            world[link] = pose(parent, depth + 1) @ doc.origin(el, f"joint {name!r}") @ motion
         return world[link]
 
     for link in links:
@@ -247,7 +265,7 @@ def _path(doc: _Doc, source: RobotSource, joints) -> tuple[list[str], list[str]]
     return up, down
 
 
-def _groups(links, joints, chain_links, up):
+def _groups(links, joints, chain_links, up, held):
     """Which chain link each file link rides on (0: the base), and notes on frozen joints."""
     index = {link: k for k, link in enumerate(chain_links)}
     for link in up:
@@ -264,7 +282,8 @@ def _groups(links, joints, chain_links, up):
         k = index.get(cur, 0)
         groups[k].append(link)
         for name in frozen:
-            notes.append(f"joint {name!r} (off the chain) held at 0 with its link {link!r}")
+            value = held.get(name, 0.0)
+            notes.append(f"joint {name!r} (off the chain) held at {value:g} with its link {link!r}")
     return groups, sorted(set(notes))
 
 

@@ -32,6 +32,7 @@ class _Checker:
         self.robot = sweep.base.robot_description
         self.kin = Kinematics(robot_spec(self.robot).compile(), self.robot)
         self._ik_all = ik_all
+        self.floor_height = sweep.base.planner.floor_height
 
     def ik(self, pose) -> np.ndarray:
         """Every IK solution of a flange pose (k, njoints)."""
@@ -45,7 +46,7 @@ class _Checker:
         radius = self.kin.capsule_radius
         beyond = self.kin.capsule_link > 1  # links beyond the shoulder
         floor = np.min(segs[beyond, :, 2].min(axis=1) - radius[beyond])
-        if floor <= 0.0:
+        if floor <= self.floor_height:
             return False
         return not obstacles or min_clearance(self.kin, obstacles)[0] > 0.0
 
