@@ -267,3 +267,48 @@ def test_the_cli_writes_both_files(tmp_path):
     assert main(["mbm", str(_set(tmp_path)), "--out", str(tmp_path / "o"), "--samples", "7"]) == 0
     assert load_sweep(tmp_path / "o" / "t_ur5_sweep.toml").episodes == 7
     assert main(["mbm", str(tmp_path / "nope.yaml"), "--out", str(tmp_path / "o")]) == 2
+
+
+def test_the_draw_checker_uses_the_floor_height(tmp_path):
+    """A sweep's collision check of drawn starts and goals puts the floor where the scenario
+    does (planner.floor_height), not at z = 0: an arm reaching below its base is free above a
+    floor 1 m down, and touches a floor at 0."""
+    from apf_mj.sweep.problems import _Checker
+
+    q_down = np.array([0.0, 0.6, 0.8, 0.0, 0.0, 0.0])  # the UR5 reaching below its base
+    verdicts = {}
+    for height in (0.0, -1.0):
+        base = tmp_path / f"b{height}.toml"
+        base.write_text(
+            'name = "b"\nrobot = "ur5"\n[start]\nq = [0, -1.57, 0, 0, 0, 0]\n'
+            f"[goal]\nq = [0.5, -1.2, 0.3, 0, 0, 0]\n[planner]\nfloor_height = {height}\n"
+        )
+        sweep = tmp_path / f"s{height}.toml"
+        sweep.write_text(f'name = "s"\nbase = "{base.name}"\nepisodes = 1\nseed = 1\n')
+        checker = _Checker(load_sweep(sweep))
+        checker.kin.update(q_down)
+        assert checker.kin.capsule_segments()[:, :, 2].min() < -0.1
+        verdicts[height] = checker.free(q_down, ())
+    assert verdicts == {0.0: False, -1.0: True}
+
+
+def test_the_scene_planner_and_oracle_floors_follow_the_height():
+    """planner.floor_height moves MuJoCo's floor plane, the planner's floor field and the
+    validity checker's floor together."""
+    import mujoco
+
+    from apf_mj.global_planning.validity import ValidityChecker
+    from apf_mj.planners.base import field_table
+    from apf_mj.scene import build_scene
+
+    sc = load_scenario("paper_sphere", {"planner.floor_height": -0.8})
+    m = build_scene(sc).model
+    assert m.geom_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")][2] == -0.8
+    floor = field_table((), sc.planner, 6)[-1].obstacle
+    assert floor.height == -0.8
+    q_down = np.array([0.0, 0.6, 0.8, 0.0, 0.0, 0.0])
+    for height, valid in ((0.0, False), (-0.8, True)):
+        checker = ValidityChecker.for_robot(
+            sc.robot_description, (), margin=0.0, floor_height=height
+        )
+        assert checker.is_valid(q_down) is valid
