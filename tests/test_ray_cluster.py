@@ -24,6 +24,7 @@ from apf_mj.scenario import SCENARIO_DIR
 from apf_mj.sweep import TIMING_COLUMNS, backends, read_rows, run_sweep
 from apf_mj.sweep import run as sweep_run
 from apf_mj.sweep.results import CSV_NAME, scan
+from apf_mj.sweep.rows import FEASIBILITY_COLUMNS
 
 pytestmark = pytest.mark.slow  # system tests: a local Ray cluster
 
@@ -85,6 +86,29 @@ def sweep_dir(tmp_path_factory):
     return d
 
 
+#: The sweep's last four variants: two plan with OMPL, two compile other kernels than apf's.
+OTHER_VARIANTS = (
+    '[[variant]]\nalgorithm = "apf-khatib"\n\n[[variant]]\nalgorithm = "mink"\n\n'
+    '[[variant]]\nalgorithm = "apf-guided"\n\n[[variant]]\nalgorithm = "ompl"\n'
+)
+
+
+@pytest.fixture(scope="module")
+def ship_sweep(sweep_dir):
+    """The same sweep with its two apf variants only (escape on and off) and ``oracle = false``
+    beside it, for --ray-ship-package. A node that imports a fresh copy of the package compiles
+    its kernels during its first tasks: an OMPL query's wall-clock budget (a label's rungs, an
+    ompl or apf-guided episode) that runs out meanwhile would change the row (see
+    apf_mj/global_planning/oracle.py), and every other planner's kernels would add their
+    compile time (about 20 s a planner and node); apf's rows do not depend on time."""
+    text = (sweep_dir / "sweep_sphere.toml").read_text()
+    assert text.endswith(OTHER_VARIANTS) and 'mode = "kinematic"\n' in text
+    text = text[: -len(OTHER_VARIANTS)].rstrip() + "\n"
+    path = sweep_dir / "sweep_sphere_apf.toml"
+    path.write_text(text.replace('mode = "kinematic"\n', 'mode = "kinematic"\noracle = false\n'))
+    return path
+
+
 @pytest.fixture(scope="module")
 def reference(sweep_dir, tmp_path_factory):
     """An uninterrupted local run (process pool) of the same sweep."""
@@ -96,7 +120,9 @@ def reference(sweep_dir, tmp_path_factory):
     return rows
 
 
-def _vanishing_copy(sweep_dir: Path, tmp_path: Path, monkeypatch) -> Path:
+def _vanishing_copy(
+    sweep_dir: Path, tmp_path: Path, monkeypatch, name: str = "sweep_sphere.toml"
+) -> Path:
     """A copy of the sweep folder that is renamed as soon as the driver has loaded the sweep, and
     a driver in another folder: a worker that read a path of the driver's would fail."""
     moving = tmp_path / "moving"
@@ -112,7 +138,7 @@ def _vanishing_copy(sweep_dir: Path, tmp_path: Path, monkeypatch) -> Path:
     monkeypatch.setattr(sweep_run, "load_sweep", load_then_move)
     (tmp_path / "elsewhere").mkdir()
     monkeypatch.chdir(tmp_path / "elsewhere")
-    return moving / "sweep_sphere.toml"
+    return moving / name
 
 
 def test_rows_on_the_cluster_equal_a_local_run(
@@ -206,21 +232,34 @@ def test_a_worker_without_apf_mj_stops_the_sweep(cluster, sweep_dir, tmp_path, m
     assert scan(tmp_path / "out" / CSV_NAME).rows == []  # nothing written
 
 
-def test_ray_ship_package(cluster, sweep_dir, reference, tmp_path, monkeypatch):
+def test_ray_ship_package(cluster, sweep_dir, ship_sweep, reference, tmp_path, monkeypatch):
     """--ray-ship-package: the workers import the driver's apf_mj from Ray's runtime resources
-    (a fresh copy: its kernels compile once per node), not from their own path."""
-    path = _vanishing_copy(sweep_dir, tmp_path, monkeypatch)
+    (a fresh copy: its kernels compile once per node), not from their own path. The sweep's apf
+    variants (``ship_sweep``), two problems: the rows equal a local run's, and the
+    uninterrupted run's rows of the same tasks but for the feasibility labels and the sweep's
+    fingerprint."""
+    local = tmp_path / "local"
+    run_sweep(ship_sweep, local, workers=1, episodes=2, progress=False)
+    expected = _stable(read_rows(local / CSV_NAME))
+    assert sorted(expected) == [(0, 0, 0), (0, 1, 0), (1, 0, 0), (1, 1, 0)]
+    unlabelled = {c for c in FEASIBILITY_COLUMNS if c not in TIMING_COLUMNS}
+    other = unlabelled | {"sweep_fingerprint"}  # (another sweep: its variants differ)
+    for k, row in expected.items():
+        assert all(row[c] == "" for c in unlabelled)
+        assert {c: v for c, v in row.items() if c not in other} == {
+            c: v for c, v in reference[k].items() if c not in other
+        }
+    path = _vanishing_copy(sweep_dir, tmp_path, monkeypatch, ship_sweep.name)
     info = run_sweep(
         path,
         tmp_path / "out",
-        episodes=1,
+        episodes=2,
         backend="ray",
         address=cluster.address,
         ray_ship_package=True,
         progress=False,
     )
-    rows = _stable(read_rows(tmp_path / "out" / CSV_NAME))
-    assert rows == {k: v for k, v in reference.items() if k[0] < 1}
+    assert _stable(read_rows(tmp_path / "out" / CSV_NAME)) == expected
     paths = set(info["ray"]["imports"].values())
     assert paths and all("runtime_resources" in p and p.endswith("apf_mj") for p in paths)
     assert str(ROOT / "apf_mj") not in paths
