@@ -98,21 +98,35 @@ print(usage.ru_maxrss, os.waitstatus_to_exitcode(status))
 """
 
 
-def peak_mb(argv: list[str]) -> tuple[float, float, int]:
-    """Run ``argv``; (its peak resident memory [MB], its wall time [s], its exit code)."""
-    t0 = time.perf_counter()
-    r = subprocess.run(
+def _start(argv: list[str]) -> tuple[subprocess.Popen, float]:
+    """Start ``argv`` under the launcher; (the launcher, its start time)."""
+    proc = subprocess.Popen(
         [sys.executable, "-S", "-c", _LAUNCH, *argv],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
-        check=True,
     )
-    kb, code = r.stdout.split()[-2:]
+    return proc, time.perf_counter()
+
+
+def _finish(proc: subprocess.Popen, t0: float) -> tuple[float, float, int]:
+    """Wait for a launcher; (the command's peak resident memory [MB], wall time [s], exit code)."""
+    out, _ = proc.communicate()
+    if proc.returncode != 0:
+        raise subprocess.CalledProcessError(proc.returncode, proc.args, out)
+    kb, code = out.split()[-2:]
     return int(kb) / 1024, time.perf_counter() - t0, int(code)
 
 
-def measure(rows: int, where: Path) -> dict:
+def peak_mb(argv: list[str]) -> tuple[float, float, int]:
+    """Run ``argv``; (its peak resident memory [MB], its wall time [s], its exit code)."""
+    return _finish(*_start(argv))
+
+
+def measure(rows: int, where: Path, parallel: bool = False) -> dict:
+    """Generate the folder, then run each command in a fresh process. ``parallel``: ``report``
+    and ``export`` (which only read the folder) at the same time, then the resume (which
+    rewrites it); each peak is still its own process's, the wall times overlap."""
     t0 = time.perf_counter()
     sweep, out, problems = make_folder(where, rows)
     size = (out / "episodes.csv").stat().st_size
@@ -126,9 +140,12 @@ def measure(rows: int, where: Path) -> dict:
         + ["--episodes", str(problems)],
     }
     result = {"rows": rows, "csv_mb": size / 1e6, "generate_s": made, "commands": {}}
-    for name, argv in runs.items():
-        mb, wall, code = peak_mb(argv)
-        result["commands"][name] = {"peak_mb": mb, "wall_s": wall, "exit": code}
+    steps = [["report", "export"], ["resume"]] if parallel else [[name] for name in runs]
+    for step in steps:
+        started = {name: _start(runs[name]) for name in step}
+        for name, launched in started.items():
+            mb, wall, code = _finish(*launched)
+            result["commands"][name] = {"peak_mb": mb, "wall_s": wall, "exit": code}
     return result
 
 

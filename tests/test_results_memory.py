@@ -1,6 +1,7 @@
 """Memory stays bounded whatever the number of rows: ``report``, ``export`` and a resume of a
 generated million-row results folder (0.9 GB of CSV) each peak at <= 500 MB (marked slow: about
-three minutes; ``benchmarks/large_folder.py`` prints the same figures)."""
+three minutes, ``report`` and ``export`` run at the same time; ``benchmarks/large_folder.py``
+prints the same figures)."""
 
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ def _bench():
 
 @pytest.mark.slow
 def test_a_million_row_folder_in_bounded_memory(tmp_path):
-    result = _bench().measure(ROWS, tmp_path)
+    result = _bench().measure(ROWS, tmp_path, parallel=True)  # report beside export: CI time
     for name, r in result["commands"].items():
         assert r["exit"] == 0, (name, r)
         assert r["peak_mb"] <= LIMIT_MB, (name, r, result)
