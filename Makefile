@@ -21,12 +21,17 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/apf-mj demo
 
-# Everything: mypy, the fast tier on $(WORKERS) workers, then the `slow` system tests one at a
-# time (Ray clusters, kills and resumes, the install, the notebook: not run beside each other).
-# Both tiers run; the target fails if either does.
+# Everything: mypy, the fast tier on $(WORKERS) workers, then the `slow` system tests on
+# $(WORKERS) workers too. --dist loadgroup keeps each xdist_group on one worker: the Ray tests
+# ("ray": one two-node cluster for tests/test_ray_cluster.py, never two Ray instances at once)
+# run one after another; tests/conftest.py collects the million-row folder (the longest test)
+# first, so that it starts at once beside the rest. All three steps run; the target fails if
+# any does.
 test: $(STAMP)
-	$(BIN)/mypy
-	$(PYTEST) -m "not slow" -n $(WORKERS); rc=$$?; $(PYTEST) -m slow || rc=1; exit $$rc
+	$(BIN)/mypy; rc=$$?; \
+	$(PYTEST) -m "not slow" -n $(WORKERS) || rc=1; \
+	$(PYTEST) -m slow -n $(WORKERS) --dist loadgroup || rc=1; \
+	exit $$rc
 
 test-fast: $(STAMP)
 	$(PYTEST) -m "not slow" -n $(WORKERS)

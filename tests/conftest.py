@@ -34,3 +34,15 @@ def gantry_scene():
 @pytest.fixture(scope="session")
 def sphere_scene():
     return build_scene(load_scenario(SCENARIO_DIR / "paper_sphere.toml"))
+
+
+# The slow tier runs on pytest-xdist workers (`make test`: `-m slow -n 2 --dist loadgroup`), which
+# take the tests in the order collected (pytest-xdist sorts groups ahead: the "ray" group, one
+# cluster, goes to a worker first). The million-row folder (tests/test_results_memory.py, about
+# 3.5 minutes alone) is collected first, so that the other worker starts it at once and the rest
+# share the workers meanwhile; collected where it is, it would run last, alone.
+FIRST = ("tests/test_results_memory.py::test_a_million_row_folder_in_bounded_memory",)
+
+
+def pytest_collection_modifyitems(config, items):
+    items.sort(key=lambda item: item.nodeid not in FIRST)  # a stable sort: the rest keep order

@@ -5,7 +5,8 @@ The tasks are self-contained: the sweep file and its (edited) base scenario are 
 loading, yet the rows equal a local run's; a driver killed mid-sweep resumes into the same rows;
 a worker that runs other code than the driver, or none, stops the sweep with a message naming
 it; ``--ray-ship-package`` sends the driver's package. About 60 s; deselect with
-``-k "not ray_cluster"``.
+``-k "not ray_cluster"``. One pytest-xdist group ("ray", with tests/test_sweep.py's local Ray):
+one cluster for the module, and never two Ray instances at once.
 """
 
 import os
@@ -26,7 +27,8 @@ from apf_mj.sweep import run as sweep_run
 from apf_mj.sweep.results import CSV_NAME, scan
 from apf_mj.sweep.rows import FEASIBILITY_COLUMNS
 
-pytestmark = pytest.mark.slow  # system tests: a local Ray cluster
+# system tests: a local Ray cluster, in one pytest-xdist group (the slow tier runs on workers)
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray")]
 
 ray = pytest.importorskip("ray")
 

@@ -209,6 +209,7 @@ def test_feasibility_labels_and_guided_rows_identical_across_worker_counts(tmp_p
 
 
 @pytest.mark.slow  # a system test: a local Ray
+@pytest.mark.xdist_group("ray")  # beside tests/test_ray_cluster.py's cluster it could join it
 def test_ray_rows_equal_the_process_pool(tmp_path, sweep_file):
     pytest.importorskip("ray")
     run_sweep(sweep_file, tmp_path / "p", workers=2, episodes=3, progress=False)
