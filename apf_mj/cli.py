@@ -325,9 +325,21 @@ def _cmd_sweep(args) -> int:
         if is_sweep_set(args.sweep):  # each part's failures, in the part's folder
             for part in set_parts(args.out) or []:
                 out = Path(args.out) / part["name"]
-                sweep_failure_videos(out, part["path"], args.video_failures, on_output=on_output)
+                sweep_failure_videos(
+                    out,
+                    part["path"],
+                    args.video_failures,
+                    on_output=on_output,
+                    per_variant=args.per_variant,
+                )
         else:
-            sweep_failure_videos(args.out, args.sweep, args.video_failures, on_output=on_output)
+            sweep_failure_videos(
+                args.out,
+                args.sweep,
+                args.video_failures,
+                on_output=on_output,
+                per_variant=args.per_variant,
+            )
     return 0
 
 
@@ -713,6 +725,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="render the first K failed episodes to "
         "OUT/videos/episodeE_variantV_LABEL_startS.mp4 (LABEL: the variant's, e.g. "
         "algorithm-apf_escape-false)",
+    )
+    s.add_argument(
+        "--per-variant",
+        action="store_true",
+        help="with --video-failures K: the first K failures of each variant",
     )
     s.add_argument(
         "--seed",

@@ -418,8 +418,10 @@ def sweep_failure_videos(
     *,
     video_settings: VideoSettings | None = None,
     on_output: OnOutput | None = None,
+    per_variant: bool = False,
 ) -> list[EpisodeRun]:
-    """Replay the first ``k`` failed episodes (by episode, variant, start) of the sweep whose
+    """Replay the first ``k`` failed episodes (by episode, variant, start; with
+    ``per_variant``, the first ``k`` of each variant) of the sweep whose
     results folder is ``out`` and render each to ``OUT/videos/episodeE_variantV_LABEL_startK.mp4``
     (:func:`failure_video_name`: LABEL is the variant's, e.g. ``algorithm-apf_escape-false``).
 
@@ -454,8 +456,17 @@ def sweep_failure_videos(
         sweep = sweep.with_seed(meta["seed"])  # the folder was run with --seed
     failed = [r for r, kept in zip(seen, ix.kept) if kept and r is not None]
     failed.sort(key=lambda r: (int(r["episode"]), int(r["variant"]), int(r["start_index"])))
+    if per_variant:
+        count: dict[str, int] = {}
+        chosen = []
+        for r in failed:
+            count[r["variant"]] = count.get(r["variant"], 0) + 1
+            if count[r["variant"]] <= k:
+                chosen.append(r)
+    else:
+        chosen = failed[:k]
     runs = []
-    for r in failed[:k]:
+    for r in chosen:
         e, v, s = int(r["episode"]), int(r["variant"]), int(r["start_index"])
         scene, sc, result, traj = replay(sweep, e, v, s)
         run = EpisodeRun(sc, s, result, traj)

@@ -197,6 +197,18 @@ def test_sweep_failure_videos_are_named_by_variant(tmp_path, monkeypatch):
         "episode2_variant3_algorithm-mink_start0.mp4",
     ]
     assert all(r.video.parent == tmp_path / "videos" for r in runs)
+    # the first failure of each variant, not the first k overall
+    more = rows + [
+        {"episode": "1", "variant": "1", "start_index": "0", "outcome": "local_minimum"},
+        {"episode": "3", "variant": "3", "start_index": "0", "outcome": "collision"},
+    ]
+    write_folder(tmp_path / "more", more)
+    runs = sweep_failure_videos(tmp_path / "more", "sweep_gantry", 1, per_variant=True)
+    assert [r.video.name.split("_")[:2] for r in runs] == [
+        ["episode0", "variant1"],
+        ["episode2", "variant3"],
+    ]
+    assert len(sweep_failure_videos(tmp_path / "more", "sweep_gantry", 1)) == 1
     # a videos folder that is a link is refused: the videos would land where it points
     (tmp_path / "elsewhere").mkdir()
     (tmp_path / "videos").symlink_to(tmp_path / "elsewhere")
