@@ -21,8 +21,11 @@ The solve, for a pose T* (4x4):
    structure is the upper-arm roll that spans the arm angle), at ``redundancy_samples`` values
    evenly spread over its seed window (the midpoints of equal cells) and solving the other
    joints from ``seeds`` seeds at each value; one more batch of ``seeds`` seeds moves every
-   joint, so a pose whose self-motion misses every grid value still gets solutions. The
-   solutions therefore spread along the self-motion: one set per grid value. Without
+   joint, so a pose whose self-motion misses every grid value still gets solutions. That batch
+   runs first: when none of its seeds converges the pose counts as out of reach and the grid is
+   not solved (a sweep's unreachable goal draws then cost 1/17 of a full solve; a reachable
+   pose that 64 free seeds all miss is reported unreachable). The solutions spread along the
+   self-motion: one set per grid value. Without
    ``redundant`` every joint moves from every seed, and a redundant arm's solutions are wherever
    the iterations stopped on the manifold.
 3. The kernel iterates each seed to |position error| < ``tol`` [m] and |rotation error| <
@@ -274,10 +277,13 @@ class NumericIK:
             fixed = base[: self.seeds * k].copy()
             fixed[:, j] = np.repeat(grid, self.seeds)
             free = base[self.seeds * k :]
+            # the free batch first: when none of its seeds converges the pose is very likely
+            # out of reach, and the grid's batches are not run (a draw of a sweep's goal costs
+            # 1/17 of the whole solve then)
             rounds.append(
                 [
-                    (np.ascontiguousarray(fixed), np.delete(everything, j), True),
                     (np.ascontiguousarray(free), everything, False),
+                    (np.ascontiguousarray(fixed), np.delete(everything, j), True),
                 ]
             )
         return rounds
@@ -323,10 +329,15 @@ class NumericIK:
         best_p = best_r = np.inf
         total = 0
         for r, batches in enumerate(self._rounds):
-            for seeds, active, counts in batches:
+            for b, (seeds, active, counts) in enumerate(batches):
                 q, ok, pe, re, _ = lm_batch(
                     self._origins, self._flange4, target, seeds, active, self.max_iter, self.tol
                 )
+                if b == 0 and not counts and not ok.any() and len(batches) > 1:
+                    total += len(seeds)
+                    i = int(np.argmin(pe + re))
+                    best_p, best_r = float(pe[i]), float(re[i])
+                    break  # the free batch found nothing: very likely out of reach
                 found.append(q[ok])
                 if counts:
                     counted.append(q[ok])
@@ -335,13 +346,13 @@ class NumericIK:
                 total += len(seeds)
             if r + 1 == len(self._rounds):
                 break
-            hits = np.concatenate(counted)
+            hits = np.concatenate(counted) if counted else np.empty((0, n))
             if len(hits) == 0:
                 break  # nothing converged: the pose is very likely out of reach
             _, seen = distinct(hits, self._all_periodic, _DUP_TOL)
             if not np.any(seen == 1):
                 break  # every solution reached from two seeds or more: likely all of them
-        cand = np.concatenate(found)
+        cand = np.concatenate(found) if found else np.empty((0, n))
         if len(cand) == 0:
             rot = t[:3, :3]
             rigid = np.allclose(rot @ rot.T, np.eye(3), atol=1e-6) and np.linalg.det(rot) > 0
