@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from apf_mj.robots import IIWA7, UR5, Robot
+from apf_mj.robots import IIWA7, UR5, Robot, get_robot
 from apf_mj.robots.ik_numeric import NumericIK
 
 
@@ -97,6 +97,46 @@ def main() -> None:
             f"| {100 * m['found']:.1f} % | {100 * m['complete']:.1f} % "
             f"| {100 * m['branches']:.1f} % |"
         )
+    print()
+    print("Arms read from their files (no closed form): the numerical IK alone")
+    print("| arm | median [ms] | p98 [ms] | solutions per pose (median, min-max) | poses solved |")
+    print("|---|---|---|---|---|")
+    for name in ("panda", "jaco"):
+        try:
+            robot = get_robot(name)
+        except Exception as exc:  # noqa: BLE001 - its package is not installed
+            print(f"| {name} | ({exc}) | | | |")
+            continue
+        m = measure_file_arm(robot, args.poses, args.seed)
+        print(
+            f"| {name} | {m['median']:.2f} | {m['p98']:.2f} | {m['solutions']:.0f} "
+            f"({m['min']:.0f}-{m['max']:.0f}) | {100 * m['solved']:.1f} % |"
+        )
+
+
+def measure_file_arm(robot: Robot, poses: int, seed: int = 0) -> dict[str, float]:
+    """Time per call and distinct solutions per pose of a file arm's NumericIK, on the flange
+    poses of random configurations within its ranges (each reachable by construction)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.array(robot.joint_ranges).T
+    assert robot.ik is not None
+    robot.ik(robot.flange_pose(robot.home_q))  # compile
+    times, counts = [], []
+    for _ in range(poses):
+        pose = robot.flange_pose(rng.uniform(lo, hi))
+        t0 = time.perf_counter()
+        sols = robot.ik(pose)
+        times.append(time.perf_counter() - t0)
+        counts.append(len(sols))
+    c = np.array(counts)
+    return {
+        "median": 1e3 * float(np.median(times)),
+        "p98": 1e3 * float(np.percentile(times, 98)),
+        "solutions": float(np.median(c)),
+        "min": float(c.min()),
+        "max": float(c.max()),
+        "solved": float(np.mean(c > 0)),
+    }
 
 
 if __name__ == "__main__":
