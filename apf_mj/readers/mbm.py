@@ -373,20 +373,29 @@ class MbmProblem:
     # ------------------------------------------------------------------------------ writing
 
     def scenario(self) -> dict:
-        """The nominal scene as a scenario document (its goal: the first query)."""
+        """The nominal scene as a scenario document. Its goal: the first query the arm's IK
+        solves at the nominal scene, else the first query (the draws move the scene: some sets,
+        as box_panda, are out of reach at their nominal pose)."""
         from ..pose import Pose
+        from ..robots import get_robot
 
-        q = self.queries[0]
-        o = self.obstacles[q["obstacle"]]
-        t_obj = np.eye(4)
-        if "quat" in o:
-            t_obj[:3, :3] = quat_to_matrix(o["quat"])
-        t_obj[:3, 3] = o["center"]
-        t = t_obj @ _pose(q["position"], [*q["quat"][1:], q["quat"][0]])
-        goal = Pose.from_matrix(t)
+        arm = get_robot(self.robot).with_tool(self.tool)
+        poses = []
+        for q in self.queries:
+            o = self.obstacles[q["obstacle"]]
+            t_obj = np.eye(4)
+            if "quat" in o:
+                t_obj[:3, :3] = quat_to_matrix(o["quat"])
+            t_obj[:3, 3] = o["center"]
+            poses.append(t_obj @ _pose(q["position"], [*q["quat"][1:], q["quat"][0]]))
+        k = next((i for i, t in enumerate(poses) if arm.ik is not None and len(arm.ik(t))), None)
+        reach = "" if k is not None else "; out of reach at the nominal scene"
+        k = 0 if k is None else k
+        goal = Pose.from_matrix(poses[k])
+        name = self.queries[k]["name"]
         doc: dict[str, Any] = {
             "name": self.name,
-            "description": f"MotionBenchMaker's {self.name} (nominal scene, goal {q['name']})",
+            "description": f"MotionBenchMaker's {self.name} (nominal scene, goal {name}{reach})",
             "robot": self.robot,
         }
         if self.tool is not None:
