@@ -82,7 +82,7 @@ def ee_link_in_tool0() -> np.ndarray:
 
 
 #: The variants of every imported sweep.
-VARIANTS = ("apf", "apf-guided", "mink", "ompl")
+IMPORTED_PLANNERS = ("apf", "apf-guided", "mink", "ompl")
 #: The robots MotionBenchMaker's problem specs may name, by their robot file.
 ROBOTS = {"ur5.yaml": "ur5", "panda.yaml": "panda"}
 _ARM_JOINTS = {
@@ -229,9 +229,15 @@ class MbmProblem:
         self.world, self.objects = self._variation(files["variation"])
 
     def _scene(self, path: Path, base_link: np.ndarray, offset: np.ndarray):
-        doc = _Yaml(path)
         if path.suffix != ".yaml":
-            doc.fail("scene", "a YAML scene of boxes, cylinders and spheres (URDF scenes: no)")
+            raise ScenarioError(
+                self.path,
+                "scene",
+                "a YAML scene of boxes, cylinders and spheres (URDF scenes, "
+                "as kitchen's and table_bars', are not read)",
+                path.name,
+            )
+        doc = _Yaml(path)
         world = doc.get(doc.data, "world")
         objects = doc.get(world, "collision_objects", "world.")
         if not isinstance(objects, list) or not objects:
@@ -443,7 +449,7 @@ class MbmProblem:
         doc["variation"] = var
         doc["goal_query"] = self.queries
         doc["planner"] = {"self_collision": True}
-        doc["variant"] = [{"algorithm": a} for a in VARIANTS]
+        doc["variant"] = [{"algorithm": a} for a in IMPORTED_PLANNERS]
         return doc
 
 
