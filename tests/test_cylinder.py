@@ -225,7 +225,7 @@ def test_an_episode_around_a_cylinder_has_no_contact():
     from apf_mj.episode import run_episode
 
     sc = scenario_from_dict(_doc())
-    res, _ = run_episode(sc)
+    res, _ = run_episode(sc, mode="kinematic")  # MuJoCo's contacts checked at every step
     assert res.contacts == 0 and res.outcome in ("reached", "local_minimum", "step_budget")
     assert res.min_clearance > 0
 
