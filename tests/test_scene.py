@@ -9,10 +9,16 @@ import pytest
 
 from apf_mj.cli import main
 from apf_mj.kinematics import Kinematics
-from apf_mj.scenario import SCENARIO_DIR, load_scenario
+from apf_mj.scenario import SCENARIO_DIR, load_scenario, read_toml
 from apf_mj.scene import CAMERAS, build_scene
 
-SCENARIOS = sorted(p for p in SCENARIO_DIR.glob("*.toml") if not p.stem.startswith("sweep"))
+def _is_sweep(p) -> bool:
+    """A sweep file (a base scenario or parts), whatever its name (mbm_*_sweep.toml too)."""
+    top = read_toml(p)
+    return "base" in top or "parts" in top
+
+
+SCENARIOS = sorted(p for p in SCENARIO_DIR.glob("*.toml") if not _is_sweep(p))
 
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
