@@ -12,6 +12,7 @@ from apf_mj.kinematics import Kinematics
 from apf_mj.scenario import SCENARIO_DIR, load_scenario, read_toml
 from apf_mj.scene import CAMERAS, build_scene
 
+
 def _is_sweep(p) -> bool:
     """A sweep file (a base scenario or parts), whatever its name (mbm_*_sweep.toml too)."""
     top = read_toml(p)
