@@ -1,8 +1,9 @@
 """The MotionBenchMaker table (README, "Benchmarks"): per imported set and variant, success over
 the feasible problems (95 % Wilson interval), episodes with any contact, path length and time to
 goal (medians over the reached episodes), planning time (the planner's summed step time per
-episode, median); per set, how many draws each accepted problem took and the oracle's OMPL query
-time (p50 / p98).
+episode, median); per set, how many draws each accepted problem took, the ompl variant's query
+time (p50 / p98; its planning time: RRT-Connect, smoothing and timing) and the oracle's labelling
+time (its ladder of margins, 20, 10, 5 mm).
 
 Run the shipped sweeps first (each into its own folder), then this:
 
@@ -68,13 +69,23 @@ def summarize(folder: Path) -> tuple[list[str], str]:
             f"{rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] | {contact} | {path:.2f} | "
             f"{ttg:.2f} | {plan:.3f} |"
         )
+    ompl = np.array(
+        [
+            _f(r, "planner_step_us_mean") * _f(r, "steps") / 1e3
+            for r in rows
+            if r["variant_label"] == "algorithm=ompl" and _f(r, "steps") > 0
+        ]
+    )
+    o50, o98 = (np.percentile(ompl, p) if ompl.size else float("nan") for p in (50, 98))
     accepted = 100.0 * len(draws) / draws.sum() if draws.size else float("nan")
     q50, q98 = (
         np.percentile(feasible_ms, p) if feasible_ms.size else float("nan") for p in (50, 98)
     )
     note = (
         f"{folder.name}: {len(problems)} problems from {int(draws.sum())} draws "
-        f"({accepted:.0f} % of draws valid); OMPL query p50 {q50:.0f} ms, p98 {q98:.0f} ms"
+        f"({accepted:.0f} % of draws valid); the ompl variant's planning p50 {o50:.0f} ms, "
+        f"p98 {o98:.0f} ms; the oracle's labelling (its ladder of margins) p50 {q50:.0f} ms, "
+        f"p98 {q98:.0f} ms"
     )
     return lines, note
 
