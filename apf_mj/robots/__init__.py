@@ -13,7 +13,6 @@ from collections.abc import Callable
 
 from ..errors import ApfMjError
 from .base import MODELS_DIR, Capsule, Robot, Tool
-from .files import load_robot
 from .iiwa7 import IIWA7
 from .jaco import jaco_source
 from .panda import panda_source
@@ -52,6 +51,20 @@ FILE_ROBOTS: dict[str, Callable[[], RobotSource]] = {"panda": panda_source, "jac
 
 class UnknownRobotError(ApfMjError, ValueError):
     """A robot name that is not in :data:`ROBOTS` nor :data:`FILE_ROBOTS`."""
+
+
+def load_robot(source: RobotSource) -> Robot:
+    """The Robot of a file (:func:`apf_mj.robots.files.load_robot`: read once per process).
+    The loader and what it needs (the capsule fit, the numerical IK, MuJoCo's model of the arm)
+    are imported on first use, so a program that never reads a robot file does not pay for
+    them (a sweep's report, its resume).
+
+    Raises:
+        RobotFileError: the file, or its chain, cannot be used.
+    """
+    from .files import load_robot as load
+
+    return load(source)
 
 
 def robot_names() -> list[str]:
