@@ -419,6 +419,32 @@ def check_sizes(cls: str, field: str, value) -> tuple[float, float, float]:
     return (out[0], out[1], out[2])
 
 
+def set_orientation(obj, cls: str) -> None:
+    """Check ``obj``'s ``euler_zyx`` / ``quat`` fields (at most one; each validated and stored
+    back) and set its read-only ``rotation`` (the identity when neither is given): the
+    orientation of a box or a cylinder."""
+    from ..rotations import euler_zyx_to_matrix, quat_to_matrix
+
+    if obj.euler_zyx is not None and obj.quat is not None:
+        raise ValueError(
+            f"{cls}.quat must not be given together with {cls}.euler_zyx (the orientation is "
+            "given twice)"
+        )
+    if obj.euler_zyx is not None:
+        e = check_vec3(cls, "euler_zyx", obj.euler_zyx, MAX_ANGLE, unit="rad")
+        object.__setattr__(obj, "euler_zyx", e)
+        rot = euler_zyx_to_matrix(*e)
+    elif obj.quat is not None:
+        q = check_quat(cls, "quat", obj.quat)
+        object.__setattr__(obj, "quat", q)
+        rot = quat_to_matrix(q)
+    else:
+        rot = np.eye(3)
+    rot = np.ascontiguousarray(rot, dtype=float)
+    rot.setflags(write=False)
+    object.__setattr__(obj, "rotation", rot)
+
+
 def check_quat(cls: str, field: str, value) -> tuple[float, float, float, float]:
     """Validate a quaternion (w, x, y, z): four finite numbers, not all zero; returns it
     normalised (scaled by its largest component first, so huge or tiny values are fine)."""

@@ -30,9 +30,7 @@ from typing import TYPE_CHECKING, ClassVar
 import mujoco
 import numpy as np
 
-from ..rotations import euler_zyx_to_matrix, quat_to_matrix
 from .base import (
-    MAX_ANGLE,
     MAX_COORDINATE,
     OBSTACLE_CONAFFINITY,
     OBSTACLE_CONTYPE,
@@ -41,12 +39,12 @@ from .base import (
     Param,
     as_points,
     check_capsule,
-    check_quat,
     check_size,
     check_vec3,
     golden_min,
     kernel,
     local_coordinates,
+    set_orientation,
     to_world,
 )
 
@@ -208,24 +206,7 @@ class Cylinder(Obstacle):
         object.__setattr__(self, "center", check_vec3(cls, "center", self.center, MAX_COORDINATE))
         object.__setattr__(self, "radius", check_size(cls, "radius", self.radius))
         object.__setattr__(self, "length", check_size(cls, "length", self.length))
-        if self.euler_zyx is not None and self.quat is not None:
-            raise ValueError(
-                "Cylinder.quat must not be given together with Cylinder.euler_zyx (the "
-                "orientation is given twice)"
-            )
-        if self.euler_zyx is not None:
-            e = check_vec3(cls, "euler_zyx", self.euler_zyx, MAX_ANGLE, unit="rad")
-            object.__setattr__(self, "euler_zyx", e)
-            rot = euler_zyx_to_matrix(*e)
-        elif self.quat is not None:
-            q = check_quat(cls, "quat", self.quat)
-            object.__setattr__(self, "quat", q)
-            rot = quat_to_matrix(q)
-        else:
-            rot = np.eye(3)
-        rot = np.ascontiguousarray(rot, dtype=float)
-        rot.setflags(write=False)
-        object.__setattr__(self, "rotation", rot)
+        set_orientation(self, cls)
         object.__setattr__(self, "_c", np.asarray(self.center))
 
     @property
