@@ -419,6 +419,31 @@ def check_sizes(cls: str, field: str, value) -> tuple[float, float, float]:
     return (out[0], out[1], out[2])
 
 
+def orientation_params(default: str) -> tuple[Param, Param]:
+    """The ``euler_zyx`` and ``quat`` parameters of a kind that may be turned (a box, a
+    cylinder), exclusive of each other; ``default`` says what neither means."""
+    return (
+        Param(
+            "euler_zyx",
+            3,
+            "rad",
+            "angles",
+            default=None,
+            doc=f"orientation (yaw, pitch, roll), R = Rz Ry Rx; default {default}",
+            excludes=("quat",),
+        ),
+        Param(
+            "quat",
+            4,
+            "",
+            "quat",
+            default=None,
+            doc="orientation as a quaternion (w, x, y, z), instead of euler_zyx",
+            excludes=("euler_zyx",),
+        ),
+    )
+
+
 def set_orientation(obj, cls: str) -> None:
     """Check ``obj``'s ``euler_zyx`` / ``quat`` fields (at most one; each validated and stored
     back) and set its read-only ``rotation`` (the identity when neither is given): the

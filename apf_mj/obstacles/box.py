@@ -39,6 +39,7 @@ from .base import (
     golden_min,
     kernel,
     local_coordinates,
+    orientation_params,
     set_orientation,
     to_world,
 )
@@ -124,24 +125,7 @@ class Box(Obstacle):
     PARAMS: ClassVar[tuple[Param, ...]] = (
         Param("center", 3, "m", "position", doc="centre", rangeable=True),
         Param("size", 3, "m", "size", doc="full edge lengths along local x, y, z", rangeable=True),
-        Param(
-            "euler_zyx",
-            3,
-            "rad",
-            "angles",
-            default=None,
-            doc="orientation (yaw, pitch, roll), R = Rz Ry Rx; default axis-aligned",
-            excludes=("quat",),
-        ),
-        Param(
-            "quat",
-            4,
-            "",
-            "quat",
-            default=None,
-            doc="orientation as a quaternion (w, x, y, z), instead of euler_zyx",
-            excludes=("euler_zyx",),
-        ),
+        *orientation_params("axis-aligned"),
     )
     PACK: ClassVar[tuple[str, ...]] = (
         "center_x",

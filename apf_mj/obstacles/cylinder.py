@@ -44,6 +44,7 @@ from .base import (
     golden_min,
     kernel,
     local_coordinates,
+    orientation_params,
     set_orientation,
     to_world,
 )
@@ -157,24 +158,7 @@ class Cylinder(Obstacle):
         Param("center", 3, "m", "position", doc="centre (the middle of the axis)", rangeable=True),
         Param("radius", 1, "m", "size", doc="radius", rangeable=True),
         Param("length", 1, "m", "size", doc="full length along the axis (local z)", rangeable=True),
-        Param(
-            "euler_zyx",
-            3,
-            "rad",
-            "angles",
-            default=None,
-            doc="orientation (yaw, pitch, roll), R = Rz Ry Rx; default the axis along world z",
-            excludes=("quat",),
-        ),
-        Param(
-            "quat",
-            4,
-            "",
-            "quat",
-            default=None,
-            doc="orientation as a quaternion (w, x, y, z), instead of euler_zyx",
-            excludes=("euler_zyx",),
-        ),
+        *orientation_params("the axis along world z"),
     )
     PACK: ClassVar[tuple[str, ...]] = (
         "center_x",
