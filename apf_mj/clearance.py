@@ -92,6 +92,22 @@ class CompiledClearance:
             ]
         )
         self._out = np.empty((len(robot.capsules), len(obstacles)))
+        self._tcp = np.ascontiguousarray(robot.tcp_matrix[:3, 3], dtype=float)
+
+    def observe_rows(self, qs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`observe` at each row of qs (N, n), in one compiled call: (N, ncap, nobs),
+        (N, ncap, 2, 3), (N, 3)."""
+        from .kernels.batch import observe_rows
+
+        n = qs.shape[0]
+        out = np.empty((n, *self._out.shape))
+        ends = np.empty((n, self._out.shape[0], 2, 3))
+        tcps = np.empty((n, 3))
+        observe_rows(
+            self._joints, self._capsules, self._samples, self._fields, self._tcp, qs, out, ends,
+            tcps,
+        )  # fmt: skip
+        return out, ends, tcps
 
     def __call__(self, q) -> np.ndarray:
         """Per capsule and obstacle, the smallest sampled clearance [m] at q: (ncap, nobs)."""
@@ -192,6 +208,7 @@ class ClearanceMonitor:
         self._obs: list[tuple] = []  # the obstacles where they were, per configuration
         self._qs: list[np.ndarray] = []
         self._frames: list = []  # the capsules' frames per configuration, or None
+        self._segments: list = []  # ... or their axes, or None
         self._bounds: list[np.ndarray] = []
         self._result: tuple[float, str, int] | None = None
 
@@ -207,12 +224,13 @@ class ClearanceMonitor:
             axis=1,
         )
 
-    def update(self, q, per_cap=None, frames=None) -> float:
+    def update(self, q, per_cap=None, frames=None, segments=None) -> float:
         """Account for configuration q [rad]; returns its sampled minimum clearance [m].
         ``per_cap``: :meth:`per_capsule` at q, computed already (the lockstep engine computes
         it for many episodes in one call); ``frames``: the capsules' frames at q
         (:meth:`~apf_mj.kinematics.Kinematics.capsule_frames`, where the caller's kinematics
-        is at q), kept so that the exact search needs no kinematics again."""
+        is at q), or ``segments``: the capsules' axes at q (ncap, 2, 3), kept so that the exact
+        search needs no kinematics again."""
         if not self.obstacles:
             return np.inf
         if per_cap is None:
@@ -220,9 +238,39 @@ class ClearanceMonitor:
         self._obs.append(self.obstacles)
         self._qs.append(np.array(q, dtype=float))
         self._frames.append(frames)
+        self._segments.append(segments)
         self._bounds.append(per_cap - self.samples.half_spacing[:, None])
         self._result = None
         return float(per_cap.min())
+
+    def measure_rows(self, qs) -> list[tuple]:
+        """Per row of qs (N, n), what :meth:`add` keeps and an episode's observers read, from
+        one compiled call (:meth:`CompiledClearance.observe_rows`): (lower bounds (ncap, nobs),
+        capsule axes (ncap, 2, 3), TCP position (3,), sampled minimum [m]). The single-episode
+        engine (N = 1) and the lockstep both measure through here: the same numbers to the
+        bit. Needs the compiled clearance (:attr:`compiled`)."""
+        assert self._fast is not None, "measure_rows needs the compiled clearance"
+        out, ends, tcps = self._fast.observe_rows(qs)
+        bounds = out - self.samples.half_spacing[None, :, None]
+        mins = out.reshape(out.shape[0], -1).min(axis=1).tolist()
+        return list(zip(bounds, ends, tcps, mins))
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the compiled clearance measures (:meth:`measure_rows`)."""
+        return self._fast is not None
+
+    def add(self, q, bounds, segments, sampled: float) -> float:
+        """Account for configuration q [rad] (kept as given: not copied) measured by
+        :meth:`measure_rows` (its lower ``bounds``, capsule axes ``segments`` and ``sampled``
+        minimum); returns ``sampled``."""
+        self._obs.append(self.obstacles)
+        self._qs.append(q)
+        self._frames.append(None)
+        self._segments.append(segments)
+        self._bounds.append(bounds)
+        self._result = None
+        return sampled
 
     def _exact(self) -> tuple[float, str, int]:
         if self._result is None:
@@ -241,8 +289,10 @@ class ClearanceMonitor:
         bounds = np.stack(self._bounds)  # (T, ncap, nobs)
         flat = bounds.ravel()
         order = np.argsort(flat, kind="stable")
-        frames = None
-        if all(f is not None for f in self._frames):  # every configuration's capsule frames
+        frames = axes = None
+        if all(a is not None for a in self._segments):  # every configuration's capsule axes
+            axes = np.stack(self._segments)
+        elif all(f is not None for f in self._frames):  # every configuration's capsule frames
             frames = (
                 np.stack([f[0] for f in self._frames]),
                 np.stack([f[1] for f in self._frames]),
@@ -254,7 +304,9 @@ class ClearanceMonitor:
             chunk = chunk[flat[chunk] < best]
             start += _CHUNK
             t, i, j = np.unravel_index(chunk, bounds.shape)
-            if frames is not None:
+            if axes is not None:
+                ends = axes[t, i]
+            elif frames is not None:
                 ends = self.kin.segments_from_frames(frames[0][t, i], frames[1][t, i], i)
             else:
                 for tk in t:

@@ -80,11 +80,20 @@ class Scene:
         )
         self._floor_adr = int(m.sensor_adr[m.sensor(self.floor_sensor).id])
         self._self_adr = int(m.sensor_adr[m.sensor(self.self_sensor).id])
+        self._all_adr = self.sensor_addresses()
 
     def sensor_addresses(self) -> np.ndarray:
         """The ``sensordata`` addresses of every contact sensor's "found" count: the obstacles',
         the floor's and the self-collision one (the lockstep engine reads them per step)."""
         return np.concatenate([self._contact_adr, [self._floor_adr, self._self_adr]]).astype(int)
+
+    def contact_counts(self, data: mujoco.MjData) -> tuple[int, int, int]:
+        """(robot-obstacle, robot-floor, self) contacts MuJoCo found in ``data``: one read of
+        the sensors when there are none (the common case: ~1 us)."""
+        found = data.sensordata[self._all_adr]
+        if not found.any():
+            return 0, 0, 0
+        return self.obstacle_contacts(data), self.floor_contacts(data), self.self_contacts(data)
 
     def obstacle_contacts(self, data: mujoco.MjData) -> int:
         """Robot-obstacle contacts MuJoCo found in ``data`` (after a forward or a step)."""

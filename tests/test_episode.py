@@ -4,6 +4,7 @@ import json
 
 import mujoco
 import numpy as np
+import pytest
 
 from apf_mj import episode as episode_mod
 from apf_mj.cli import main
@@ -160,3 +161,47 @@ def test_an_unknown_algorithm_is_a_one_line_error():
     bad = replace(sc, planner=replace(sc.planner, algorithm="nope"))
     with pytest.raises(ApfMjValueError, match="planner.algorithm: expected one of"):
         run_episode(bad)
+
+
+@pytest.mark.parametrize("name", ["paper_gantry_tool", "panda_sphere", "jaco_sphere"])
+def test_the_observers_measure_what_mujoco_does(name):
+    """The engine measures each tick from one compiled forward kinematics
+    (ClearanceMonitor.measure_rows): its TCP and capsule axes are MuJoCo's (mj_kinematics) to
+    1e-12 m, and its lower bounds are the sampled clearances minus half a spacing, to the bit."""
+    from apf_mj.episode import Episode
+    from apf_mj.kinematics import Kinematics
+
+    sc = load_scenario(name)
+    ep = Episode(sc)
+    monitor = ep.clearance.monitor
+    assert monitor.compiled
+    kin = Kinematics(ep.model, sc.robot_description)
+    rng = np.random.default_rng(3)
+    lo, hi = np.array(sc.robot_description.joint_ranges).T
+    qs = rng.uniform(np.maximum(lo, -3.0), np.minimum(hi, 3.0), size=(20, kin.njoints))
+    for q, (bounds, axes, tcp, sampled) in zip(qs, monitor.measure_rows(qs)):
+        kin.update(q)
+        assert np.abs(tcp - kin.tcp_pos()).max() < 1e-12
+        segs = kin.capsule_segments()
+        assert np.abs(axes - segs).max() < 1e-12
+        per_cap = monitor.per_capsule(q)
+        assert np.array_equal(bounds, per_cap - monitor.samples.half_spacing[:, None])
+        assert sampled == per_cap.min()
+
+
+def test_path_length_is_the_tcp_path_in_mujoco():
+    """path_length: the TCP's path over the ticks, as MuJoCo places the TCP (to 1e-9 m)."""
+    from apf_mj.kinematics import Kinematics
+    from apf_mj.scene import build_scene
+
+    sc = load_scenario("paper_gantry_tool", {"planner.max_steps": 400})
+    scene = build_scene(sc)
+    r, traj = run_episode(sc, scene=scene, record=True)
+    kin = Kinematics(scene.model, sc.robot_description)
+    tcps = []
+    for q in traj.q:
+        kin.update(q)
+        tcps.append(kin.tcp_pos())
+    brute = float(np.linalg.norm(np.diff(np.array(tcps), axis=0), axis=1).sum())
+    assert r.path_length > 0.1
+    assert abs(r.path_length - brute) < 1e-9

@@ -99,3 +99,37 @@ def test_what_cannot_run_in_lockstep_runs_alone():
     assert batch_mod.can_lockstep(Episode(sc))
     assert not batch_mod.can_lockstep(Episode(sc, mode="kinematic"))
     assert not batch_mod.can_lockstep(Episode(sc, record=True))
+
+
+def test_the_exact_check_kernel_is_the_numpy_rule():
+    """kernels.batch.exact_rows against the rule written in numpy: a contact count after any
+    step, a time that did not advance by the tick, a limited joint at or past its margin, or a
+    NaN makes a row inexact."""
+    import numpy as np
+
+    from apf_mj.kernels.batch import exact_rows
+
+    rng = np.random.default_rng(0)
+    n, k, nstate, nsens = 200, 4, 9, 5
+    state0 = np.zeros((n, nstate))
+    state0[:, 0] = rng.uniform(0, 5, n)
+    states = rng.uniform(-1, 1, (n, k, nstate))
+    states[:, :, 0] = state0[:, :1] + 0.002 * np.arange(1, k + 1)
+    sensors = np.zeros((n, k, nsens))
+    sensor_adr = np.array([0, 2, 4])
+    sensors[rng.random((n, k)) < 0.05, 2] = 1.0  # contacts
+    sensors[rng.random((n, k)) < 0.05, 1] = 3.0  # not a contact sensor: ignored
+    states[rng.random(n) < 0.05, -1, 0] = 0.0  # a reset
+    limit_adr = np.array([1, 3], dtype=np.int32)
+    lo, hi = np.array([-0.9, -0.95]), np.array([0.9, 0.95])
+    states[rng.random((n, k)) < 0.02, 3] = np.nan
+    exact = np.empty(n, dtype=bool)
+    exact_rows(state0, states, sensors, sensor_adr, limit_adr, lo, hi, k * 0.002, exact)
+    expected = state0[:, 0] + k * 0.002
+    late = np.abs(states[:, -1, 0] - expected) > 1e-9 + 1e-12 * np.abs(expected)
+    q = states[:, :, 1 + limit_adr]
+    inside = ((q > lo) & (q < hi)).all(axis=(1, 2))
+    found = sensors[:, :, sensor_adr].any(axis=(1, 2))
+    rule = ~found & ~late & inside
+    assert np.array_equal(exact, rule)
+    assert 0 < rule.sum() < n  # both kinds of rows occur

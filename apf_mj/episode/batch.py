@@ -73,6 +73,7 @@ class _Lockstep:
         self.substeps = substeps
         self.nstate = mujoco.mj_stateSize(model, _SPEC)
         self.data = mujoco.MjData(model)  # the rollout's own (one thread: the calling one)
+        self.warned = 0  # MuJoCo's warnings in it so far
         self.runner = mj_rollout.Rollout(nthread=0)
         self.sensor_adr = sensor_adr
         # joint limits: a limited joint within its margin of a limit has a constraint
@@ -84,18 +85,19 @@ class _Lockstep:
         self.qadr = np.asarray(adr)  # the robot's joints in qpos
         self.vslice = slice(1 + model.nq, 1 + model.nq + model.nv)  # qvel in the state
         self._n = 0
-        self.clearance: Any = None  # the shared compiled clearance of the group's monitors
+        self.monitor: Any = None  # the group's measuring clearance monitor (shared)
 
     def share_clearance(self, episodes: list[Episode]) -> None:
-        """Compute the group's sampled clearances in one call per tick when every episode's
-        monitor has the same compiled robot and obstacles (a scene's episodes do)."""
-        fasts = [ep.clearance.monitor._fast for ep in episodes]
-        first = fasts[0]
-        if first is None or any(f is None for f in fasts):
+        """Measure the group's configurations in one call per tick when every episode's
+        clearance monitor is compiled, with the same robot, samples and obstacles (a scene's
+        episodes are): :meth:`~apf_mj.clearance.ClearanceMonitor.measure_rows`."""
+        monitors = [ep.clearance.monitor for ep in episodes]
+        first = monitors[0]
+        if not all(m.compiled for m in monitors):
             return
         key = _packed(first)
-        if all(f is first or _packed(f) == key for f in fasts):
-            self.clearance = first
+        if all(m is first or _packed(m) == key for m in monitors):
+            self.monitor = first
 
     def _grow(self, n: int) -> None:
         if n <= self._n:
@@ -116,13 +118,15 @@ class _Lockstep:
         for k, ep in enumerate(episodes):
             mujoco.mj_getState(self.model, ep.data, self.cur[k], _SPEC)
 
-    def step(self, ks: list[int], episodes: list[Episode], targets: list) -> tuple[list, list]:
+    def step(
+        self, ks: list[int], episodes: list[Episode], targets: list
+    ) -> tuple[list, list, list]:
         """One tick of physics for ``episodes`` (their indices ``ks`` in :attr:`cur`) toward
         ``targets``. Each exact episode's data gets the tick's time and measured joints (what
-        the observers and the result read; the full state stays in :attr:`cur`), and its
-        monitor the tick's sampled clearances. Returns, per episode, whether the tick was exact
-        (module docstring; False: the episode must be run again by the single-episode
-        engine), and its (tracking error, joint speed)."""
+        the observers and the result read; the full state stays in :attr:`cur`). Returns, per
+        episode, whether the tick was exact (module docstring; False: the episode must be run
+        again by the single-episode engine), its (tracking error, joint speed), and what its
+        observers measure (:meth:`Episode.observe`'s ``tick``, None: from its data)."""
         n = len(episodes)
         self._grow(n)
         idx = np.asarray(ks)
@@ -150,53 +154,50 @@ class _Lockstep:
         # the divergence check's two reductions, for all at once (the same per row)
         err = np.abs(target - q).max(axis=1).tolist()
         speed = np.abs(final[:, self.vslice]).max(axis=1).tolist()
-        per_cap = self._clearances(q)
         times = final[:, 0].tolist()
-        for j, ep in enumerate(episodes):
-            if exact[j]:
-                data = ep.data
-                data.time = times[j]
-                data.qpos[ep.adr] = q[j]
-                if per_cap is not None:
-                    ep.clearance.pending = per_cap[j]  # (a new array every tick)
-        return exact.tolist(), list(zip(err, speed))
+        if self.monitor is not None:  # the observers take q and t with the measurements
+            rows = self.monitor.measure_rows(np.ascontiguousarray(q))
+            ticks: list = [(*r, qj, tj) for r, qj, tj in zip(rows, q, times)]
+        else:  # the observers measure from the episodes' data
+            ticks = [None] * n
+            for j, ep in enumerate(episodes):
+                if exact[j]:
+                    data = ep.data
+                    data.time = times[j]
+                    data.qpos[ep.adr] = q[j]
+        return exact.tolist(), list(zip(err, speed)), ticks
+
+    def sync(self, ep: Episode, k: int) -> None:
+        """Episode ``ep`` (index k) has ended: its data gets its last state (the result reads
+        it)."""
+        mujoco.mj_setState(self.model, ep.data, self.cur[k], _SPEC)
 
     def _exact(self, state0, states, sensors) -> np.ndarray:
         """Per episode, whether its tick was exact: no contact counted after any physics step,
         no state reset (a MuJoCo warning sets the time back to 0), no joint within its limit
-        margin. The whole batch is checked at once first (the common case: all exact)."""
+        margin (:func:`~apf_mj.kernels.batch.exact_rows`); none of the tick's is when the
+        rollout raised a MuJoCo warning (its row is not known: each is run again)."""
         n = len(state0)
-        exact = np.ones(n, dtype=bool)
-        found = sensors[:, :, self.sensor_adr]
-        if found.any():
-            exact &= ~found.any(axis=(1, 2))
-        expected = state0[:, 0] + self.substeps * self.dt
-        t_end = states[:, -1, 0]
-        late = np.abs(t_end - expected) > 1e-9 + 1e-12 * np.abs(expected)
-        if late.any():
-            exact &= ~late
-        if self.limit_qadr.size:
-            q = states[:, :, 1 + self.limit_qadr]
-            inside = (q > self.lo) & (q < self.hi)
-            if not inside.all():
-                exact &= inside.all(axis=(1, 2))
+        warned = int(self.data.warning.number.sum())  # a warning in any row of the rollout
+        if warned > self.warned:
+            self.warned = warned
+            return np.zeros(n, dtype=bool)
+        from ..kernels.batch import exact_rows
+
+        exact = np.empty(n, dtype=bool)
+        exact_rows(
+            state0, states, sensors, self.sensor_adr, self.limit_qadr, self.lo, self.hi,
+            self.substeps * self.dt, exact,
+        )  # fmt: skip
         return exact
 
-    def _clearances(self, q: np.ndarray):
-        """The sampled clearances (N, ncap, nobs) at the rows of q, or None (not shared)."""
-        c = self.clearance
-        if c is None:
-            return None
-        from ..kernels.batch import sampled_clearance_rows
 
-        out = np.empty((q.shape[0], *c._out.shape))
-        sampled_clearance_rows(c._joints, c._capsules, c._samples, c._fields, q, out)
-        return out
-
-
-def _packed(c) -> bytes:
-    """A compiled clearance's packed robot and obstacles, as bytes (equal: the same numbers)."""
-    return b"".join(a.tobytes() for a in (c._joints, c._capsules, c._samples, c._fields))
+def _packed(monitor) -> bytes:
+    """A compiled monitor's packed robot, samples and obstacles, as bytes (equal: the same
+    numbers)."""
+    c = monitor._fast
+    parts = (c._joints, c._capsules, c._samples, c._fields, c._tcp, monitor.samples.half_spacing)
+    return b"".join(a.tobytes() for a in parts)
 
 
 def run_lockstep(episodes: list[Episode], starts: list) -> list[EpisodeResult]:
@@ -227,20 +228,22 @@ def run_lockstep(episodes: list[Episode], starts: list) -> list[EpisodeResult]:
             ticking, targets = [], []
             for k, target in _targets(episodes, running, settling, rows):
                 if target is None:
+                    lock.sync(episodes[k], k)
                     results[k] = episodes[k].result()[0]
                 else:
                     ticking.append(k)
                     targets.append(target)
             if not ticking:
                 break
-            exact, measured = lock.step(ticking, [episodes[k] for k in ticking], targets)
+            exact, measured, ticks = lock.step(ticking, [episodes[k] for k in ticking], targets)
             running = []
-            for k, target, ok, m in zip(ticking, targets, exact, measured):
+            for k, target, ok, m, tick in zip(ticking, targets, exact, measured, ticks):
                 if not ok:
                     rerun.append(k)
-                elif _after_tick(episodes[k], k, target, settling, m):
+                elif _after_tick(episodes[k], k, target, settling, m, tick):
                     running.append(k)
                 else:
+                    lock.sync(episodes[k], k)
                     results[k] = episodes[k].result()[0]
     for k in rerun:  # the single-episode engine, from the start
         ep = episodes[k]
@@ -318,12 +321,12 @@ def _step_planners(episodes: list[Episode], planning: list[int], rows: dict, out
             out[k] = episodes[k].take_step(info, time.perf_counter_ns() - t0)
 
 
-def _after_tick(ep: Episode, k: int, target, settling: dict[int, int], measured) -> bool:
+def _after_tick(ep: Episode, k: int, target, settling: dict[int, int], measured, tick) -> bool:
     """The tick's observers and verdict; whether the episode runs on."""
     if k not in settling:
-        return ep.after_step(target, measured) is None
+        return ep.after_step(target, measured, tick) is None
     settling[k] -= 1
-    if ep.settle_tick(target, measured) and settling[k] > 0:
+    if ep.settle_tick(target, measured, tick) and settling[k] > 0:
         return True
     ep.end_settle()
     del settling[k]

@@ -87,7 +87,7 @@ class Episode:
 
     Attributes (read by the observers, the batch driver and callers):
         model, data: the scene's model and this episode's MjData.
-        kin: the measured arm's kinematics (updated at :attr:`q` after every tick).
+        kin: the measured arm's kinematics (:meth:`kinematics`: at :attr:`q`).
         q, t, tcp: the measured joints [rad], the time [s] and the TCP position [m] of the last
             tick.
         steps: planner steps taken.
@@ -143,6 +143,8 @@ class Episode:
         self._t_tick = 0.0  # the time of the tick being planned
         self._stopped = False  # on_tick returned False
         self._observers: list | None = None
+        self.tick = None  # the last tick's measurements (observe) or None
+        self._kin_at_q = False  # whether kin is at q (kinematics())
 
     # ---- the observers --------------------------------------------------------------------
     def observers(self) -> list:
@@ -152,27 +154,43 @@ class Episode:
             self._observers = out + [o for o in (self.tracking, self.recorder) if o is not None]
         return self._observers
 
-    def observe(self, target, tracked: bool = False) -> None:
+    def observe(self, target, tracked: bool = False, tick=None) -> None:
         """The measured state of the tick to every observer, then ``on_tick``. ``tracked``:
-        the divergence check has already taken this tick's tracking error."""
-        self.q = self.data.qpos[self.adr]
-        self.kin.update(self.q)
-        self.t = float(self.data.time)
-        self.tcp = self.kin.tcp_pos()
+        the divergence check has already taken this tick's tracking error. ``tick``: the
+        measured configuration's :meth:`~apf_mj.clearance.ClearanceMonitor.measure_rows` row,
+        then the joints and the time, computed already (the lockstep measures many episodes
+        in one call); else measured here from :attr:`data`."""
+        if tick is None:
+            self.q = self.data.qpos[self.adr]
+            self.t = float(self.data.time)
+            tick = self.clearance.measure(self)
+        else:  # the lockstep's: the joints and the time too (its data is written at the end)
+            self.q, self.t = tick[4], tick[5]
+        self.tick = tick
+        if tick is None:  # no compiled clearance: MuJoCo's kinematics
+            self.kin.update(self.q)
+            self._kin_at_q = True
+            self.tcp = self.kin.tcp_pos()
+        else:  # one compiled forward kinematics gave it all (MuJoCo's frames to ~1e-15 m)
+            self._kin_at_q = False
+            self.tcp = tick[2]
         for o in self.observers():
             o.observe(self, target, tracked)
         if self.on_tick is not None and self.on_tick(self.model, self.data) is False:
             self._stopped = True
 
+    def kinematics(self) -> Kinematics:
+        """:attr:`kin` at the last tick's measured joints (updated when first asked)."""
+        if not self._kin_at_q:
+            self.kin.update(self.q)
+            self._kin_at_q = True
+        return self.kin
+
     def sense(self) -> None:
         """The contact sensors' counts after a forward or a physics step."""
-        scene, data = self.scene, self.data
-        self.contacts.add(
-            scene.obstacle_contacts(data),
-            scene.floor_contacts(data),
-            scene.self_contacts(data),
-            float(data.time),
-        )
+        n_obstacle, n_floor, n_self = self.scene.contact_counts(self.data)
+        if n_obstacle or n_floor or n_self:
+            self.contacts.add(n_obstacle, n_floor, n_self, float(self.data.time))
 
     # ---- the lifecycle --------------------------------------------------------------------
     def initialize_episode(self, q0) -> tuple[str, str] | None:
@@ -245,7 +263,7 @@ class Episode:
             self.outcome = "step_budget"
             return False
         self.steps += 1
-        self._t_tick = float(self.data.time)
+        self._t_tick = self.t  # the last tick's measured time (the lockstep's data lags)
         if self.steps > 1:  # the goal and the obstacles where they are at the tick's time
             world.to_planner(planner, self._t_tick)
         if self.goal_source is not None:
@@ -262,7 +280,7 @@ class Episode:
         assert planner is not None, "initialize_episode first"
         self._timings.append(elapsed_ns)
         if self.recorder is not None:
-            self.recorder.event(float(self.data.time), info)
+            self.recorder.event(self._t_tick, info)
         duration = world.motion.duration
         if (
             info.reached
@@ -301,15 +319,16 @@ class Episode:
             mujoco.mj_forward(model, data)
             self.sense()
 
-    def after_step(self, target, measured=None) -> str | None:
+    def after_step(self, target, measured=None, tick=None) -> str | None:
         """After the tick's physics: the divergence check, the observers, the contact verdict,
         the wall-clock pacing. Returns the outcome when the tick ended the episode.
-        ``measured``: the tick's (tracking error, joint speed), computed already (lockstep)."""
+        ``measured``: the tick's (tracking error, joint speed), ``tick``: what the observers
+        measure (:meth:`observe`), computed already (lockstep)."""
         why = self.divergence.check(self, target, measured)
         if why is not None:
             self.outcome, self.reason = "diverged", why
             return self.outcome
-        self.observe(target, tracked=self.mode == "physics")
+        self.observe(target, tracked=self.mode == "physics", tick=tick)
         if self._stopped:
             self.outcome, self.reason = "step_budget", "stopped by the caller"
             return self.outcome
@@ -339,14 +358,14 @@ class Episode:
             return 0
         return int(round(sim.settle_time / sim.control_period))
 
-    def settle_tick(self, target, measured=None) -> bool:
+    def settle_tick(self, target, measured=None, tick=None) -> bool:
         """After one settle tick's physics: False when it ended the settling (diverged, or
         stopped by the caller)."""
         why = self.divergence.check(self, target, measured)
         if why is not None:
             self.outcome, self.reason = "diverged", why + " while settling"
             return False
-        self.observe(target, tracked=True)
+        self.observe(target, tracked=True, tick=tick)
         return not self._stopped
 
     def settle(self) -> None:

@@ -2,7 +2,7 @@
 (:class:`~apf_mj.episode.engine.Episode`) after the start and after every control tick.
 
 Each has ``observe(ep, target, tracked)`` (the tick's measured state is in ``ep``: ``ep.q``,
-``ep.t``, ``ep.tcp``, with ``ep.kin`` updated at ``ep.q``) and ``fields()``, the
+``ep.t``, ``ep.tcp``, ``ep.tick``; ``ep.kinematics()`` at ``ep.q``) and ``fields()``, the
 :class:`~apf_mj.episode.result.EpisodeResult` fields it owns. The engine calls them in the
 order of :meth:`Episode.observers`, the order the single-episode loop always had (the clearance
 first: the recorder reads it).
@@ -116,10 +116,13 @@ class Divergence:
         computes them for every episode at once: the same reductions)."""
         data = ep.data
         # MuJoCo's own checks (mj_checkPos/Vel/Acc) turn NaN or runaway (> 1e10) states into
-        # warnings; a blow-up below that is caught by the state itself.
-        numbers = self._numbers if self._numbers is not None else data.warning.number
-        if int(numbers.sum()) > self.warn0:
-            return "simulation diverged (MuJoCo warning: NaN or runaway state)"
+        # warnings; a blow-up below that is caught by the state itself. (The lockstep, which
+        # passes ``measured``, has checked its rollout's warnings: a tick with one is run
+        # again by this engine.)
+        if measured is None:
+            numbers = self._numbers if self._numbers is not None else data.warning.number
+            if int(numbers.sum()) > self.warn0:
+                return "simulation diverged (MuJoCo warning: NaN or runaway state)"
         if not self.physics:
             return None if np.isfinite(data.qpos).all() else "simulation diverged (NaN state)"
         if measured is not None:
@@ -158,13 +161,22 @@ class Clearance:
         self.monitor = ClearanceMonitor(kin, obstacles)
         self.world = world
         self.last = math.inf  # the tick's sampled clearance (the recorder's column)
-        self.pending = None  # the tick's per-capsule clearances, computed already (lockstep)
 
-    def observe(self, ep: Episode, target, tracked: bool) -> None:
+    def measure(self, ep: Episode):
+        """The obstacles where they are at the tick's time, then the measured configuration's
+        :meth:`~apf_mj.clearance.ClearanceMonitor.measure_rows` row, or None (no compiled
+        clearance: the engine measures with MuJoCo's kinematics)."""
         for i in self.world.moving:  # the clearance to the obstacles where they are now
             self.monitor.set_obstacle(i, self.world.obstacle(i, ep.t))
-        self.last = self.monitor.update(ep.q, self.pending, ep.kin.capsule_frames())
-        self.pending = None
+        monitor = self.monitor
+        return monitor.measure_rows(ep.q[None, :])[0] if monitor.compiled else None
+
+    def observe(self, ep: Episode, target, tracked: bool) -> None:
+        tick = ep.tick
+        if tick is None:
+            self.last = self.monitor.update(ep.q, None, ep.kinematics().capsule_frames())
+        else:
+            self.last = self.monitor.add(ep.q, tick[0], tick[1], tick[3])
 
     @property
     def minimum(self) -> float:
@@ -182,9 +194,12 @@ class PathLength:
         self._last = None
 
     def observe(self, ep: Episode, target, tracked: bool) -> None:
+        p = ep.tcp
         if self._last is not None:
-            self.length += float(np.linalg.norm(ep.tcp - self._last))
-        self._last = ep.tcp
+            a = self._last
+            dx, dy, dz = float(p[0] - a[0]), float(p[1] - a[1]), float(p[2] - a[2])
+            self.length += math.sqrt(dx * dx + dy * dy + dz * dz)
+        self._last = p
 
     def fields(self) -> dict:
         return {"path_length": self.length}
@@ -235,7 +250,7 @@ class Recorder:
         tr.time.append(t)
         tr.q.append(ep.q.copy())
         tr.target.append(np.array(target))
-        tr.flange.append(ep.kin.flange_pos())
+        tr.flange.append(ep.kinematics().flange_pos())
         tr.tcp.append(ep.tcp)
         tr.clearance.append(self.clearance.last)
         tr.contacts.append(ep.scene.obstacle_contacts(ep.data))

@@ -8,7 +8,7 @@ from . import njit
 from .geometry import distance
 from .kinematics import fk
 
-__all__ = ["capsule_ends", "points_on", "sample_points", "sampled_clearance"]
+__all__ = ["capsule_ends", "observe", "points_on", "sample_points", "sampled_clearance"]
 
 
 @njit
@@ -65,6 +65,35 @@ def sampled_clearance(joints, capsules, samples, fields, q, out):
     fk(joints, q, rot, org)
     pts = np.empty((samples.shape[0], 3))
     sample_points(rot, org, capsules, samples, pts)
+    _sampled(pts, samples, fields, out)
+
+
+@njit
+def observe(joints, capsules, samples, fields, tcp, q, out, ends, tcp_out):
+    """What an episode's observers need of one measured configuration q, from one forward
+    kinematics: :func:`sampled_clearance` into out (ncap, nf) (the same numbers), the capsules'
+    axes into ends (ncap, 2, 3) (:func:`capsule_ends`) and the TCP position [m] into tcp_out
+    (3,), where ``tcp`` (3,) is the TCP in the last joint frame."""
+    n = joints.shape[0]
+    rot = np.empty((n, 3, 3))
+    org = np.empty((n, 3))
+    fk(joints, q, rot, org)
+    capsule_ends(rot, org, capsules, ends)
+    pts = np.empty((samples.shape[0], 3))
+    points_on(ends, samples, pts)
+    _sampled(pts, samples, fields, out)
+    for k in range(3):
+        tcp_out[k] = (
+            org[n - 1, k]
+            + rot[n - 1, k, 0] * tcp[0]
+            + rot[n - 1, k, 1] * tcp[1]
+            + rot[n - 1, k, 2] * tcp[2]
+        )
+
+
+@njit
+def _sampled(pts, samples, fields, out):
+    """The smallest sampled surface clearance per capsule and field of the points ``pts``."""
     out[:, :] = np.inf
     for i in range(samples.shape[0]):
         s = samples[i]

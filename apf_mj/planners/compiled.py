@@ -139,10 +139,11 @@ class FastAPFPlanner:
         )
         return self._finish()
 
-    def _finish(self) -> StepInfo:
-        """After the kernel: advance q (unless the goal is reached), and what the step did."""
-        # One .item() reads the whole record (a field at a time from Python costs ~0.4 us).
-        st = self._state[0].item()
+    def _finish(self, st: tuple | None = None) -> StepInfo:
+        """After the kernel: advance q (unless the goal is reached), and what the step did.
+        ``st``: the state record as a tuple, read already (a stack reads its rows at once)."""
+        if st is None:  # one .item() reads the record (a field at a time costs ~0.4 us each)
+            st = self._state[0].item()
         reached = bool(st[_I["reached"]])
         if not reached:
             self.q = self._q_out.copy()
@@ -245,4 +246,5 @@ class PlannerStack:
             self.steps,
             self.sums,
         )
-        return [self.planners[k]._finish() for k in rows]
+        records = self.state[rows].tolist()  # every row's record in one call
+        return [self.planners[k]._finish(st) for k, st in zip(rows, records)]
