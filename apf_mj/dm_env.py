@@ -91,7 +91,7 @@ class ApfTask(suite_base.Task):
         super().__init__(random=random)
         if not isinstance(scenario, Scenario):
             fail("scenario", "a Scenario (apf_mj.load_scenario)", scenario, ApfMjTypeError)
-        self.scenario = scenario
+        self.scenario = scenario.validate()  # one made or changed in code: as a file's
         n_starts = len(scenario.start_configurations())
         self.start_index = check_index(start_index, n_starts, "start_index", "starts")
         if step_limit is None:
@@ -330,7 +330,7 @@ def load(
     Actions must be finite, one per joint (ApfMjValueError at ``step``); a finite target
     beyond a joint's range is clamped to it (the actuators' control range).
     """
-    sc = as_scenario(scenario)
+    sc = as_scenario(scenario).validate()  # (before its settings are read here)
     sim = sc.simulation
     step_limit = None
     if time_limit is not None:

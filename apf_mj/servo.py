@@ -21,7 +21,7 @@ kinematic mode). The APF planners plan on the analytic obstacles with the robot'
 (no scene is built); mink composes the robot, the obstacles and a floor into a model for its
 collision constraints. What a call costs: ``.venv/bin/python benchmarks/servo.py``.
 
-A moving obstacle's velocity matters (README, "Moving obstacles"): its repulsion is not faded
+A moving obstacle's velocity matters (:ref:`moving`): its repulsion is not faded
 near the goal and looks ``moving_lookahead`` seconds ahead. Pass it to :meth:`Servo.set_obstacle`
 when a tracker gives it; without it, the servo estimates it from the centres of two calls on
 consecutive steps, ``(c_k - c_{k-1}) / period``. A planner that takes no velocity ignores it, as
@@ -39,6 +39,7 @@ from .planners.base import StepInfo, check_obstacle_update
 from .planners.problem import robot_model
 from .pose import Pose
 from .robots import Robot, Tool, get_robot
+from .scenario import check_obstacles, check_planner
 from .settings import PlannerSettings
 
 __all__ = ["Servo"]
@@ -60,7 +61,9 @@ class Servo:
 
     Every argument is checked (:mod:`apf_mj.checks`, the rules of scenario files): joints finite
     and of the robot's length, a goal a :class:`~apf_mj.pose.Pose` (finite, within 100 m, a
-    quaternion of non-zero norm), obstacle indices in range.
+    quaternion of non-zero norm), obstacle indices in range, the obstacles and the settings as
+    a scenario's (:func:`apf_mj.scenario.check_obstacles`, :func:`apf_mj.scenario.check_planner`:
+    registered kinds, at most 100, an algorithm of the registry).
     :class:`~apf_mj.errors.ApfMjValueError` (a ValueError), :class:`~apf_mj.errors.
     ApfMjTypeError` (a TypeError) or :class:`~apf_mj.errors.ApfMjIndexError` (a ValueError and
     an IndexError) otherwise.
@@ -88,7 +91,7 @@ class Servo:
         self.period = check_number(period, "period", lo=0.0, open_lo=True, unit=" [s]")
         arm = (get_robot(robot) if isinstance(robot, str) else robot).with_tool(tool)
         self.robot = arm
-        self.settings = settings or PlannerSettings()
+        self.settings = check_planner(settings or PlannerSettings(), "settings")  # as a file's
         model = robot_model(arm)
         jnt = [model.joint(name).id for name in arm.joint_names]
         self._q_min = model.jnt_range[jnt, 0].copy()
@@ -96,7 +99,7 @@ class Servo:
         if goal is None:
             goal = Pose.from_matrix(arm.tcp_pose(arm.home_q))
         self.goal = _check_goal(goal)
-        self._obstacles = tuple(obstacles)
+        self._obstacles = check_obstacles(obstacles, "obstacles")  # as a scenario's
         self.problem = Problem(arm, self._obstacles, goal, self.settings, self.period)
         """The :class:`~apf_mj.planners.Problem` the planner was built from."""
         self.planner = make_planner(self.problem)

@@ -13,13 +13,20 @@ distances <= 100 m, ``sample_spacing`` >= 1 mm, ``step_size`` <= 1 rad, ``max_st
 derived where it is defined); ``timestep`` >= 10 us, ``control_period`` <= 1 s, ``settle_time``
 <= 60 s (and <= 1e5 control periods). What bounds a whole episode
 (:func:`episode_budget_fault`: <= 1e7 physics steps, <= 1 h simulated) needs both tables and is
-checked when a scenario is read.
+checked when a scenario is read (and by :meth:`apf_mj.scenario.Scenario.validate`).
+
+Settings made in code are checked as they are made (``PlannerSettings(k_rep=-1)``,
+``dataclasses.replace(settings, step_size=2.0)``): a bad value raises
+:class:`~apf_mj.errors.ApfMjValueError` (a ValueError), ``NAME: expected ..., got ...``, the
+expectation a file's error says for that key.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+
+from .errors import ApfMjValueError
 
 __all__ = [
     "FIELD_VARIANTS",
@@ -159,15 +166,18 @@ _TYPE_FAULTS = {
 
 
 def _check_bounds(obj, bounds: dict) -> None:
-    """ValueError ``name: expected ..., got ...`` for the first field outside its bounds."""
+    """ApfMjValueError (a ValueError) ``name: expected ..., got ...`` for the first field outside
+    its bounds."""
     for name, (lo, hi, open_lo) in bounds.items():
         value = getattr(obj, name)
         if isinstance(lo, int) and isinstance(hi, int):  # an int field
             if not lo <= value <= hi:
-                raise ValueError(f"{name}: expected a whole number in [{lo}, {hi}], got {value!r}")
+                raise ApfMjValueError(
+                    f"{name}: expected a whole number in [{lo}, {hi}], got {value!r}"
+                )
         elif not ((lo < value) if open_lo else (lo <= value)) or not value <= hi:
             lo_s = f"> {lo:g}" if open_lo else f">= {lo:g}"
-            raise ValueError(f"{name}: expected a number {lo_s} and <= {hi:g}, got {value!r}")
+            raise ApfMjValueError(f"{name}: expected a number {lo_s} and <= {hi:g}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -216,21 +226,21 @@ class PlannerSettings:
     # and the validity checker's floor all sit there (below 0: an arm on a pedestal, as
     # MotionBenchMaker's UR5 at -0.9144 m)
     floor_height: float = 0.0
-    # Joint limits (README, "Joint limits"): a joint within rho_q of a limit of its range is
-    # pushed back by k_q (1/d - 1/rho_q), Eq. (12) in joint space (k_q = 0: clamp only)
+    # Joint limits (docs/planner.md, "Joint limits"): a joint within rho_q of a limit of its
+    # range is pushed back by k_q (1/d - 1/rho_q), Eq. (12) in joint space (k_q = 0: clamp only)
     k_joint_limit: float = 0.01  # k_q
     joint_limit_distance: float = 0.2  # [rad] rho_q
-    # Self-collision (README, "Self-collision"): the robot's self-collision pairs repel each
-    # other within this clearance, with k_rep and the repulsion profile
+    # Self-collision (docs/planner.md, "Self-collision"): the robot's self-collision pairs repel
+    # each other within this clearance, with k_rep and the repulsion profile
     self_collision: bool = True
     self_influence_distance: float = 0.02  # [m] rho_s
-    # Redundant arms (more than 6 joints; README, "Redundancy"): the repulsion and joint-limit
-    # torques' null-space part, times this gain, is added to Eq. (14)
+    # Redundant arms (more than 6 joints; docs/planner.md, "Redundancy"): the repulsion and
+    # joint-limit torques' null-space part, times this gain, is added to Eq. (14)
     null_space_gain: float = 5.0  # k_N
-    # Moving obstacles (README, "Moving obstacles"): a moving obstacle's critical points have the
+    # Moving obstacles (docs/moving.md): a moving obstacle's critical points have the
     # clearance they will have this long on at its velocity, d_e = d - tau max(0, v . n)
     moving_lookahead: float = 0.3  # [s] tau
-    # ompl baseline (README, "Global planning (OMPL)"): one RRT-Connect query at reset, the path
+    # ompl baseline (docs/global.md, "The ompl baseline"): one RRT-Connect query at reset, the path
     # simplified and time-parameterised (ruckig) within these limits, then followed tick by tick.
     ompl_budget: float = 3.0  # [s] search time of the query; none found: the episode gives up
     ompl_margin: float = 0.02  # [m] clearance of every checked state to obstacles and the floor
@@ -259,16 +269,16 @@ class PlannerSettings:
             if f.name in SIGNED and fault == "a finite number >= 0" and math.isfinite(value):
                 fault = None  # a height may be below the base: PLANNER_BOUNDS bound it
             if fault is not None:
-                raise ValueError(f"{f.name}: expected {fault}, got {value!r}")
+                raise ApfMjValueError(f"{f.name}: expected {fault}, got {value!r}")
         for name, choices in PLANNER_CHOICES.items():
             if getattr(self, name) not in choices:
-                raise ValueError(
+                raise ApfMjValueError(
                     f"{name}: expected one of {list(choices)}, got {getattr(self, name)!r}"
                 )
         _check_bounds(self, PLANNER_BOUNDS)
         search = self.ompl_budget * self.guided_max_queries
         if search > MAX_SEARCH_TIME:
-            raise ValueError(
+            raise ApfMjValueError(
                 f"guided_max_queries: expected ompl_budget * guided_max_queries <= "
                 f"{MAX_SEARCH_TIME:g} s of OMPL search per episode (it is {search:g} s), "
                 f"got {self.guided_max_queries!r}"
@@ -290,18 +300,18 @@ class SimulationSettings:
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"{f.name}: expected a number, got {value!r}")
+                raise ApfMjValueError(f"{f.name}: expected a number, got {value!r}")
             if not math.isfinite(value) or value < 0:
-                raise ValueError(f"{f.name}: expected a finite number >= 0, got {value!r}")
+                raise ApfMjValueError(f"{f.name}: expected a finite number >= 0, got {value!r}")
         _check_bounds(self, SIMULATION_BOUNDS)
         ratio = self.control_period / self.timestep
         if self.control_period <= 0 or abs(ratio - round(ratio)) > 1e-9:
-            raise ValueError(
+            raise ApfMjValueError(
                 "control_period: expected a positive whole multiple of timestep "
                 f"({self.timestep}), got {self.control_period!r}"
             )
         if self.settle_time / self.control_period > MAX_SETTLE_TICKS:
-            raise ValueError(
+            raise ApfMjValueError(
                 f"settle_time: expected at most {MAX_SETTLE_TICKS} control periods "
                 f"({MAX_SETTLE_TICKS * self.control_period:g} s), got {self.settle_time!r}"
             )

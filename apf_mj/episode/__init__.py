@@ -44,6 +44,8 @@ from .result import (
     STEP_TIME_KEYS,
     TRACKING_WARMUP,
     EpisodeResult,
+    Mode,
+    Outcome,
     Trajectory,
     tracking_figures,
 )
@@ -58,6 +60,8 @@ __all__ = [
     "Contacts",
     "Episode",
     "EpisodeResult",
+    "Mode",
+    "Outcome",
     "Trajectory",
     "run_episode",
     "tracking_figures",
@@ -69,7 +73,7 @@ def run_episode(
     q0=None,
     *,
     start_index: int = 0,
-    mode: str = "physics",
+    mode: Mode = "physics",
     scene: Scene | None = None,
     record: bool = False,
     on_tick=None,
@@ -79,12 +83,14 @@ def run_episode(
     """Run one episode of ``scenario`` (the engine: :class:`~apf_mj.episode.engine.Episode`).
 
     Args:
-        scenario: the scenario (or a scenario file or shipped name, loaded).
+        scenario: the scenario (or a scenario file or shipped name, loaded), checked as its file
+            would be (:meth:`~apf_mj.scenario.Scenario.validate`: one made or changed in code).
         q0: start configuration [rad], shape (njoints,), finite and within the joint ranges (as
             a scenario file's ``q``); default: the scenario's start ``start_index``.
         start_index: which of the scenario's start configurations (also reported; with a
             ``q0``, only reported: a whole number >= 0).
-        mode: "physics" (MuJoCo dynamics) or "kinematic" (planner only, contacts checked).
+        mode: a :data:`Mode`, "physics" (MuJoCo dynamics) or "kinematic" (planner only,
+            contacts checked).
         scene: a compiled scene of this scenario to reuse (sweep workers compile once).
         record: also return the :class:`Trajectory`.
         on_tick: called as ``on_tick(model, data)`` after every control tick (the live viewer
@@ -100,11 +106,12 @@ def run_episode(
         (result, trajectory or None).
 
     Raises:
-        ApfMjValueError: a bad ``q0``, ``mode`` or ``realtime``, a scene of another scenario.
+        ApfMjValueError: a bad ``q0``, ``mode`` or ``realtime``, a scene of another scenario, a
+            scenario that no file could give (``Scenario.start.q: expected 6 joint angles ...``).
         ApfMjIndexError: a ``start_index`` that is not one of the scenario's starts.
         ApfMjTypeError: an argument of the wrong type.
     """
-    scenario = as_scenario(scenario)
+    scenario = as_scenario(scenario).validate()  # one made or changed in code: as a file's
     if not isinstance(mode, str) or mode not in MODES:
         fail("mode", f"one of {list(MODES)}", mode)
     if realtime is not None:

@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, fields
+from typing import Literal, get_args
 
 import numpy as np
 
 __all__ = [
     "MODES",
     "OUTCOMES",
+    "Mode",
+    "Outcome",
     "STEP_TIME_KEYS",
     "TRACKING_WARMUP",
     "EpisodeResult",
@@ -19,7 +22,9 @@ __all__ = [
     "tracking_figures",
 ]
 
-OUTCOMES = (
+#: How an episode ended: :attr:`EpisodeResult.outcome` (a type alias; :data:`OUTCOMES` lists
+#: its values, in this order).
+Outcome = Literal[
     "reached",
     "local_minimum",
     "step_budget",
@@ -28,8 +33,21 @@ OUTCOMES = (
     "start_in_collision",
     "goal_in_collision",
     "unreachable",
+]
+Outcome.__doc__ = (
+    "How an episode ended (EpisodeResult.outcome): one of OUTCOMES, 'reached', 'local_minimum', "
+    "'step_budget', 'collision', 'diverged', 'start_in_collision', 'goal_in_collision', "
+    "'unreachable'."
 )
-MODES = ("physics", "kinematic")
+OUTCOMES: tuple[Outcome, ...] = get_args(Outcome)
+#: How an episode is simulated (:func:`apf_mj.episode.run_episode`'s ``mode``): "physics"
+#: (MuJoCo dynamics) or "kinematic" (the planned configurations, contacts checked).
+Mode = Literal["physics", "kinematic"]
+Mode.__doc__ = (
+    "How an episode is simulated (run_episode's mode): 'physics' (MuJoCo dynamics) or "
+    "'kinematic' (the arm put at each planned configuration, contacts checked)."
+)
+MODES: tuple[Mode, ...] = get_args(Mode)
 #: The statistics of one planner step in :attr:`EpisodeResult.planner_step_us` [us].
 STEP_TIME_KEYS = ("p50", "p98", "p99", "mean", "max")
 #: [s] the tracking error's percentiles leave out the first second (the arm catching up).
@@ -141,12 +159,12 @@ class Trajectory:
 
 @dataclass
 class EpisodeResult:
-    """What an episode did. Every field is in ``apf-mj run --json`` (README, "Episode fields")."""
+    """What an episode did. Every field is in ``apf-mj run --json`` (:ref:`episode-fields`)."""
 
     scenario: str
     start_index: int
-    mode: str
-    outcome: str
+    mode: str  # one of MODES (Mode)
+    outcome: Outcome  # one of OUTCOMES
     reason: str
     steps: int  # planner steps taken
     sim_time: float  # [s] simulated (physics mode) or steps * control_period

@@ -19,7 +19,8 @@ from __future__ import annotations
 from dataclasses import fields
 from typing import Any
 
-from ..planners.registry import ALGORITHMS
+from ..errors import ScenarioError
+from ..planners.registry import PLANNERS
 from ..settings import PlannerSettings, SimulationSettings
 from .tables import Key, Reader, Table, read_table
 
@@ -30,6 +31,7 @@ __all__ = [
     "algorithm_fault",
     "flat_planner",
     "flat_planner_overrides",
+    "override_spellings",
     "read_planner",
     "read_simulation",
 ]
@@ -40,7 +42,7 @@ _TYPES = {bool: "bool", int: "int", float: "float", str: "str"}
 
 
 def _in_registry(value: Any) -> bool:
-    return value in ALGORITHMS
+    return value in PLANNERS  # the live registry: a planner added at run time counts
 
 
 def _settings_table(cls, where: str, rules: dict | None = None) -> Table:
@@ -65,7 +67,7 @@ def _settings_table(cls, where: str, rules: dict | None = None) -> Table:
 PLANNER = _settings_table(
     PlannerSettings,
     "[planner]",
-    {"algorithm": ((_in_registry, f"one of {list(ALGORITHMS)}"),)},
+    {"algorithm": ((_in_registry, f"one of {list(PLANNERS)}"),)},
 )
 #: ``[simulation]``: every field of SimulationSettings.
 SIMULATION = _settings_table(SimulationSettings, "[simulation]")
@@ -76,7 +78,7 @@ def algorithm_fault(settings: dict) -> str | None:
     settings' own errors say it ("algorithm: expected ..., got ..."), or None."""
     if "algorithm" not in settings or _in_registry(settings["algorithm"]):
         return None
-    return f"algorithm: expected one of {list(ALGORITHMS)}, got {settings['algorithm']!r}"
+    return f"algorithm: expected one of {list(PLANNERS)}, got {settings['algorithm']!r}"
 
 
 def _sub_names(prefix: str) -> list[str]:
@@ -97,10 +99,7 @@ def flat_planner(r: Reader, d: dict, prefix: str = "planner.") -> dict:
             r.fail(f"{prefix}{name}", f"a table of the {sub}* settings, without the prefix", value)
         for key, v in value.items():
             if key not in _sub_names(sub):
-                r.fail(
-                    f"{prefix}{name}.{key}",
-                    f"one of {_sub_names(sub)} in [{prefix}{name}] (unknown key)",
-                )
+                r.check_keys({key: v}, _sub_names(sub), f"{prefix}{name}.", f"[{prefix}{name}]")
             if sub + key in d:
                 r.fail(
                     f"{prefix}{name}.{key}",
@@ -126,6 +125,16 @@ def _flat_override(r: Reader, key: str, value: Any) -> list[tuple[str, Any]]:
     if isinstance(value, dict):  # planner.ompl = {budget = 2.0}
         return [(f"planner.{sub}{k}", v) for k, v in value.items()]
     return [(key, value)]
+
+
+def override_spellings(key: str, value: Any) -> list[tuple[str, Any]]:
+    """The (key, value) pairs that the override ``key = value`` sets, planner settings in the
+    flat names (``planner.ompl.budget`` -> ``planner.ompl_budget``); itself when it cannot be
+    flattened (the reader then reports why)."""
+    try:
+        return [(key, value), *_flat_override(Reader(None), key, value)]
+    except ScenarioError:
+        return [(key, value)]
 
 
 def flat_planner_overrides(data: dict, overrides: dict[str, Any], path=None) -> dict[str, Any]:

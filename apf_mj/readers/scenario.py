@@ -16,7 +16,6 @@ line prints that one line and exits with code 2. This reader also builds the pat
 
 from __future__ import annotations
 
-import math
 import os
 import re
 from pathlib import Path
@@ -31,18 +30,26 @@ from ..motion import obstacle_at
 from ..obstacles import KINDS, Obstacle, Param
 from ..obstacles.base import MAX_COORDINATE
 from ..paths import Path3
-from ..pose import Pose
+from ..pose import MAX_EULER, Pose
 from ..robots import Robot, RobotFileError, RobotSource, Tool, get_robot, load_robot, robot_names
 from ..robots.base import TOOL_SIZE
-from ..rotations import euler_zyx_to_matrix, matrix_to_quat
-from ..scenario import Scenario, Start
+from ..scenario import (
+    IK_CHOICES,
+    MAX_OBSTACLES,
+    MAX_STARTS,
+    NAME_PATTERN,
+    NAME_RULES,
+    Scenario,
+    Start,
+    ik_fault,
+)
 from ..settings import (
     PlannerSettings,
     SimulationSettings,
     episode_budget_fault,
     motion_budget_fault,
 )
-from .documents import apply_overrides, read_toml, resolve_path
+from .documents import kind_error, read_with_overrides, resolve_path
 from .planner import read_planner, read_simulation
 from .tables import REQUIRED, Key, Reader, Table, read_table
 
@@ -62,20 +69,9 @@ __all__ = [
     "scenario_from_dict",
 ]
 
-IK_CHOICES = ("all",)
-#: A scenario name is used as a file name (``videos/NAME.mp4``): a plain one, no folders.
-NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
-#: Most obstacles in a scenario, and most start configurations in a q_list.
-MAX_OBSTACLES = 100
-MAX_STARTS = 1000
-#: Largest |euler angle| [rad] of a pose: two turns either way.
-MAX_EULER = 4 * math.pi
+# (IK_CHOICES, NAME_PATTERN, MAX_OBSTACLES, MAX_STARTS: apf_mj.scenario's, which a Scenario
+# made in code is checked by too; MAX_EULER: apf_mj.pose's, Pose.from_euler_zyx's bound)
 _POSITION = (-MAX_COORDINATE, MAX_COORDINATE)
-
-_PLAIN_NAME = (
-    "a plain file name (it names output files): letters, digits, '_', '.', '-', at most "
-    "100 characters, starting with a letter or digit, no '..'"
-)
 
 #: The top level of a scenario file.
 TOP = Table(
@@ -87,10 +83,7 @@ TOP = Table(
             REQUIRED,
             expected="a non-empty string",
             missing="a string naming the scenario (it is missing)",
-            rules=(
-                (lambda s: bool(s.strip()), "a non-empty string"),
-                (lambda s: bool(NAME_PATTERN.fullmatch(s)) and ".." not in s, _PLAIN_NAME),
-            ),
+            rules=NAME_RULES,  # Scenario.name's too
             doc="names the output files (videos/NAME.mp4)",
         ),
         Key("description", "str", "", doc="one line for the reader"),
@@ -186,9 +179,8 @@ def _read_pose(
         e = r.vector(
             d["euler_zyx"], f"{prefix}euler_zyx", 3, angle=True, bounds=(-MAX_EULER, MAX_EULER)
         )
-        quat = matrix_to_quat(euler_zyx_to_matrix(*e))
-    else:
-        quat = _read_quat(r, d["quat"], f"{prefix}quat")
+        return Pose.from_euler_zyx(position, e), None  # the conversion of poses made in code
+    quat = _read_quat(r, d["quat"], f"{prefix}quat")
     return (
         Pose(
             cast("tuple[float, float, float]", position),
@@ -398,10 +390,9 @@ def _read_q_list(r: Reader, d: dict) -> tuple[tuple[float, ...], ...]:
 
 def _check_ik(r: Reader, pose: Pose, ik: Any, arm: Robot) -> None:
     """A start pose's ``ik``: "all" or an index below its number of IK solutions (>= 1)."""
-    if ik is None:
-        r.fail("start.ik", f'"all" or a solution index (the start is a pose); one of {IK_CHOICES}')
-    if isinstance(ik, bool) or not (ik in IK_CHOICES or (isinstance(ik, int) and ik >= 0)):
-        r.fail("start.ik", '"all" or a solution index >= 0', ik)
+    why = ik_fault(ik)  # Start.ik's rule too
+    if why is not None:
+        r.fail("start.ik", why, ik)
     from ..robots.ik import ik_all
 
     n_sols = len(ik_all(pose.matrix(), arm))
@@ -509,10 +500,21 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> 
 
     ``overrides`` sets dotted keys before validation, e.g. ``{"planner.k_rep": 0.01}``; numpy
     scalars and arrays count as Python's numbers and lists (:func:`apf_mj.checks.overrides`).
+    An error about an override names it, not the file (:class:`~apf_mj.errors.OverrideError`:
+    ``override 'planner.k_rpe': unknown key in [planner]; did you mean 'k_rep'?``); a name that is
+    not shipped gets the nearest shipped names, a sweep file the command that runs it
+    (:class:`~apf_mj.errors.InputFileError`).
     """
     overrides = check_overrides(overrides)
-    p = resolve_path(path)
-    return scenario_from_dict(apply_overrides(read_toml(p), overrides, p), p)
+    p = resolve_path(path, kind="scenario")
+
+    def build(data: dict, where: Path) -> Scenario:
+        found = "sweep set" if "parts" in data else "sweep" if "base" in data else None
+        if found is not None:  # `apf-mj run sweep_gantry`: say which command takes it
+            raise kind_error(path, found, "scenario")
+        return scenario_from_dict(data, where)
+
+    return read_with_overrides(p, overrides, build)
 
 
 def as_scenario(value: Any, what: str = "scenario", overrides=None) -> Scenario:

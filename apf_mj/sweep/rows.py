@@ -156,6 +156,9 @@ def _scalar_type(hint) -> str | None:
     if isinstance(hint, UnionType) or typing.get_origin(hint) is typing.Union:
         args = [a for a in typing.get_args(hint) if a is not NoneType]
         return _scalar_type(args[0]) if len(args) == 1 else None
+    if typing.get_origin(hint) is typing.Literal:  # Outcome, Mode: strings
+        kinds = {type(a) for a in typing.get_args(hint)}
+        return _TYPES.get(kinds.pop()) if len(kinds) == 1 else None
     return _TYPES.get(hint)
 
 
