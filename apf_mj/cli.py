@@ -296,17 +296,13 @@ def _cmd_sweep(args) -> int:
             seed=args.seed,
         )
     except (SweepTerminated, KeyboardInterrupt) as exc:
-        print(
-            f"apf-mj: sweep stopped ({str(exc) or 'interrupted'}); the finished episodes are "
-            f"kept in {Path(args.out) / 'episodes.csv'}: run the same command to resume",
-            file=sys.stderr,
-        )
+        print(stopped_message(exc, args.out), file=sys.stderr)
         return 143 if isinstance(exc, SweepTerminated) else 130
-    rate = info["tasks"] / info["wall_time"] if info["wall_time"] > 0 else float("nan")
+    rate = info.tasks / info.wall_time if info.wall_time > 0 else float("nan")
     print(
-        f"{info['tasks']} tasks ({info['new_rows']} episodes) in {info['wall_time']:.1f} s "
-        f"({rate:.2f} tasks/s, {info['workers']} workers); {info['skipped']} already done; "
-        f"rows in {info['csv']}"
+        f"{info.tasks} tasks ({info.rows_written} episodes) in {info.wall_time:.1f} s "
+        f"({rate:.2f} tasks/s, {info.workers} workers); {info.skipped} already done; "
+        f"rows in {info.csv}"
     )
     summary = write_report(args.out)
     _print_summary(summary)
@@ -340,7 +336,21 @@ def _cmd_sweep(args) -> int:
                 on_output=on_output,
                 per_variant=args.per_variant,
             )
+        write_report(args.out)  # again: report.md and report.html list the videos
+        print(f"report (with the videos): {Path(args.out) / 'report.html'}")
     return 0
+
+
+def stopped_message(exc: BaseException, out) -> str:
+    """The line a stopped sweep prints: why (Ctrl-C, a signal) and where its rows are kept."""
+    if isinstance(exc, KeyboardInterrupt):
+        why = "interrupted by Ctrl-C"  # str(KeyboardInterrupt()) is empty
+    else:
+        why = " ".join(str(exc).split()) or type(exc).__name__
+    return (
+        f"apf-mj: sweep stopped ({why}); the finished episodes are kept in "
+        f"{Path(out) / 'episodes.csv'}: run the same command to resume"
+    )
 
 
 def _print_summary(summary: dict) -> None:
@@ -749,7 +759,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="a sweep's results folder (apf-mj sweep --out DIR); writes DIR/report.md, "
         "DIR/summary.json and plots",
     )
-    s.add_argument("--no-plots", action="store_true", help="report.md and summary.json only")
+    s.add_argument(
+        "--no-plots",
+        action="store_true",
+        help="report.md, report.html and summary.json without figures",
+    )
     s.set_defaults(func=_cmd_report)
 
     s = sub.add_parser(
@@ -931,16 +945,49 @@ def _renders(args) -> bool:
     return False
 
 
+def _gl_message(value: str) -> str:
+    """``MUJOCO_GL='bogus': expected one of egl, osmesa (...), glfw, glx (...), or unset, to
+    render``: MuJoCo's choices on this platform."""
+    shown = value if len(value) <= 40 else value[:37] + "..."
+    platform = "linux" if sys.platform.startswith("linux") else sys.platform
+    if platform == "linux":
+        choices = "egl, osmesa (no display needed), glfw, glx (they need one)"
+    else:
+        choices = ", ".join(_GL_PLATFORM.get(platform, _GL_PLATFORM_OTHER))
+    return f"MUJOCO_GL={shown!r}: expected one of {choices}, or unset, to render"
+
+
+#: The commands that run the compiled planner (numba): the first run compiles it.
+_COMPILING = frozenset({"run", "render", "view", "sweep", "feasible", "bench", "demo"})
+
+
+def _announce_compilation(args) -> None:
+    """``apf-mj: compiling the planner kernels ...`` on stderr when this process compiles them
+    (numba's cache is cold): :func:`apf_mj.kernels.announce_compilation`."""
+    if getattr(args, "command", None) not in _COMPILING:
+        return
+    try:
+        from .kernels import announce_compilation
+    except ImportError:  # pragma: no cover - the kernels import nothing optional
+        return
+    announce_compilation()
+
+
+def _message(exc: ApfMjError) -> str:
+    """An error's line on the command line: an override is the option that gave it (``--set
+    planner.k_rpe: ...``)."""
+    from .errors import OverrideError
+
+    return exc.message("--set") if isinstance(exc, OverrideError) else str(exc)
+
+
 def main(argv: list[str] | None = None) -> int:
     bad_gl = _invalid_mujoco_gl()  # before anything imports MuJoCo (build_parser does)
     args = build_parser().parse_args(argv)
     if bad_gl is not None and _renders(args):
-        shown = bad_gl if len(bad_gl) <= 40 else bad_gl[:37] + "..."
-        return _error(
-            f"MUJOCO_GL={shown!r}: expected egl or osmesa (offscreen), glfw (a window), or "
-            "unset, to render"
-        )
+        return _error(_gl_message(bad_gl))
     try:
+        _announce_compilation(args)
         code = args.func(args)
         sys.stdout.flush()  # a closed pipe shows here, not at exit
         return code
@@ -957,11 +1004,12 @@ def main(argv: list[str] | None = None) -> int:
             pass
         return 1
     except ApfMjError as exc:
-        return _error(str(exc))
+        return _error(_message(exc))
     except OSError as exc:  # a write the commands did not wrap (their messages name the path)
         where = f"{exc.filename}: " if exc.filename is not None else ""
         return _error(f"{where}{exc.strerror or exc}")
     except KeyboardInterrupt:
+        print("apf-mj: interrupted by Ctrl-C", file=sys.stderr)
         return 130
 
 

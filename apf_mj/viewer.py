@@ -5,11 +5,15 @@ from __future__ import annotations
 import os
 import sys
 import time
-from typing import Any
+import warnings
+from typing import TYPE_CHECKING, Any
 
 from .errors import ApfMjError
 
-__all__ = ["has_display", "view_episode"]
+if TYPE_CHECKING:
+    from .episode.result import Mode
+
+__all__ = ["has_display", "view_episode", "window_fault"]
 
 
 def has_display() -> bool:
@@ -19,11 +23,40 @@ def has_display() -> bool:
     return True
 
 
+_HEADLESS = "on a headless machine render a video instead: apf-mj render SCENARIO"
+
+
+def window_fault() -> str | None:
+    """Why MuJoCo's viewer cannot open a window here, in a few words, or None (it can).
+
+    No display set (``DISPLAY``, ``WAYLAND_DISPLAY``), or one that GLFW (the viewer's window
+    library) cannot open: ``DISPLAY=:99`` with no X server there. GLFW is initialized once to
+    find out and terminated again (the viewer initializes it in its own thread), so a failure
+    is this one-line reason, not a viewer thread that dies and leaves the command waiting."""
+    if not has_display():
+        return "no display is set (DISPLAY or WAYLAND_DISPLAY)"
+    try:
+        import glfw
+    except Exception as exc:  # noqa: BLE001 - no GLFW library (the viewer's window system)
+        return f"GLFW cannot be loaded ({' '.join(str(exc).split())[:200]})"
+    with warnings.catch_warnings():  # glfw reports its errors as warnings by default
+        warnings.simplefilter("ignore")
+        if glfw.init():
+            glfw.terminate()
+            return None
+        code, description = glfw.get_error()
+    if isinstance(description, bytes):
+        description = description.decode("utf-8", "replace")
+    display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or ""
+    why = " ".join(str(description or f"GLFW error {code}").split())[:200]
+    return f"the display {display!r} cannot be opened ({why})"
+
+
 def view_episode(
     scenario,
     start_index: int = 0,
     *,
-    mode: str = "physics",
+    mode: Mode = "physics",
     realtime: float = 1.0,
     teleop: bool = False,
 ):
@@ -36,11 +69,9 @@ def view_episode(
     """
     if not (isinstance(realtime, (int, float)) and 0 < realtime < float("inf")):
         raise ApfMjError(f"realtime: expected a finite number > 0, got {realtime!r}")
-    if not has_display():
-        raise ApfMjError(
-            "apf-mj view needs a display (DISPLAY or WAYLAND_DISPLAY is not set); on a headless "
-            "machine render a video instead: apf-mj render SCENARIO"
-        )
+    fault = window_fault()
+    if fault is not None:
+        raise ApfMjError(f"apf-mj view needs a window: {fault}; {_HEADLESS}")
     import mujoco.viewer
 
     from .episode import run_episode

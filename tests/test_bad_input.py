@@ -250,7 +250,7 @@ def test_render_refuses_an_escaping_name(tmp_path, capsys):
     out = tmp_path / "videos"
     code = main(["render", str(f), "--out", str(out), "--set", 'name="../../escaped"'])
     assert code == 2
-    assert "key 'name'" in capsys.readouterr().err
+    assert "--set name: expected a plain file name" in capsys.readouterr().err  # the option's
     assert not any(tmp_path.parent.rglob("escaped*"))
 
 

@@ -315,7 +315,7 @@ def test_ctrl_c_in_a_sweep_says_interrupted(monkeypatch, capsys):
     monkeypatch.setattr(sweep_mod, "run_sweep", interrupted)
     assert main(["sweep", "sweep_gantry", "--out", "/tmp/apf_mj_never_written", "--quiet"]) == 130
     err = capsys.readouterr().err
-    assert "sweep stopped (interrupted)" in err and "()" not in err
+    assert "sweep stopped (interrupted by Ctrl-C)" in err and "()" not in err
 
 
 def test_the_distance_plot_names_the_tcp_with_a_tool(tmp_path, monkeypatch):

@@ -161,7 +161,7 @@ def test_view_without_display_is_a_clear_message(monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["view", "paper_sphere"]) == 2
-    assert "needs a display" in capsys.readouterr().err
+    assert "needs a window: no display is set" in capsys.readouterr().err
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (a full disk)")

@@ -24,13 +24,20 @@ registry is read at import and the kinds' kernels live in their own files, and o
 others from other files, so a cache compiled for another registry or another version of a
 callee would be stale: :func:`_drop_stale_cache` deletes this package's cache files when any of
 them changes.
+
+The first run after an install (or after a kernel's source changed) compiles the kernels, which
+takes a while: :func:`announce_compilation` (the command line calls it) prints
+:data:`COMPILE_NOTE` on stderr when this process starts compiling one of them, that is when
+numba's cache holds none for it (numba's ``numba:compile`` event fires on a cache miss only).
 """
 
 from __future__ import annotations
 
 import os
+import sys
 import warnings
 from pathlib import Path
+from typing import Any
 
 try:
     import numba
@@ -46,12 +53,53 @@ except ImportError:  # pragma: no cover - numba is a dependency
         return f
 
 
-__all__ = ["available", "njit"]
+__all__ = ["COMPILE_NOTE", "announce_compilation", "available", "njit"]
+
+#: The line :func:`announce_compilation` prints when this process compiles the kernels.
+COMPILE_NOTE = (
+    "apf-mj: compiling the planner kernels (numba), once: about 20 s; later runs load them "
+    "from the cache"
+)
+#: Whether announce_compilation was called, in which process, and whether it printed.
+_NOTE: dict[str, Any] = {"pid": None, "printed": False, "listening": False}
 
 
 def available() -> bool:
     """Whether numba is installed (the compiled planner falls back to the reference without)."""
     return numba is not None
+
+
+def _note_compile(dispatcher: Any) -> bool:
+    """Print :data:`COMPILE_NOTE` (once per process) when ``dispatcher`` is one of apf_mj's
+    kernels and :func:`announce_compilation` asked for it in this process; whether it did."""
+    if _NOTE["printed"] or _NOTE["pid"] != os.getpid():  # a forked pool worker stays quiet
+        return False
+    module = getattr(getattr(dispatcher, "py_func", None), "__module__", None) or ""
+    if not module.startswith("apf_mj."):
+        return False
+    _NOTE["printed"] = True
+    print(COMPILE_NOTE, file=sys.stderr, flush=True)
+    return True
+
+
+def announce_compilation() -> None:
+    """From now on, print :data:`COMPILE_NOTE` on stderr, once, when this process compiles one
+    of apf_mj's kernels: numba found no cached code for it (a cold cache: the first run, or a
+    kernel's source changed). A warm cache prints nothing; stdout is never written."""
+    _NOTE["pid"] = os.getpid()
+    if numba is None or _NOTE["listening"]:
+        return
+    from numba.core import event
+
+    class CompileNote(event.Listener):
+        def on_start(self, ev) -> None:
+            _note_compile((ev.data or {}).get("dispatcher"))
+
+        def on_end(self, ev) -> None:
+            pass
+
+    event.register("numba:compile", CompileNote())
+    _NOTE["listening"] = True
 
 
 def _drop_stale_cache() -> None:

@@ -12,13 +12,20 @@ from __future__ import annotations
 import copy
 import re
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ..errors import ScenarioError
-from ..resources import SCENARIO_DIR
+from ..errors import (
+    InputFileError,
+    OverrideError,
+    ScenarioError,
+    close_matches,
+    did_you_mean,
+)
+from ..resources import SCENARIO_DIR, shipped
 from .inputs import read_input_bytes, shown_path
-from .planner import flat_planner_overrides
+from .planner import flat_planner_overrides, override_spellings
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -30,9 +37,12 @@ __all__ = [
     "MAX_NESTING",
     "REPLACED_TABLES",
     "apply_overrides",
+    "blame_override",
     "deep_key_fault",
+    "kind_error",
     "nesting_depth",
     "read_toml",
+    "read_with_overrides",
     "resolve_path",
     "tomllib",
 ]
@@ -50,8 +60,17 @@ MAX_NESTING = 32
 REPLACED_TABLES = frozenset({"start", "goal", "goal_path"})
 
 
-def resolve_path(path: str | Path, folder: Path = SCENARIO_DIR) -> Path:
-    """``path`` itself, or a bare name (``paper_gantry``) looked up in ``folder``."""
+#: How each kind of shipped file is run (``NAME``: the file or its shipped name).
+COMMANDS = {"scenario": "apf-mj run NAME", "sweep": "apf-mj sweep NAME --out DIR"}
+
+
+def resolve_path(path: str | Path, folder: Path = SCENARIO_DIR, kind: str | None = None) -> Path:
+    """``path`` itself, or a bare name (``paper_gantry``) looked up in ``folder``.
+
+    ``kind`` ("scenario", "sweep" or None: either) is what the caller reads: an input that is
+    neither a file nor a shipped name gets an :class:`~apf_mj.errors.InputFileError` naming the
+    nearest shipped names of that kind first (``did you mean 'paper_gantry'?``), then the
+    shipped scenarios and sweeps, each with the command that runs it."""
     if "\0" in str(path):  # the OS cannot take it (Path.exists would raise ValueError)
         raise ScenarioError(shown_path(path), "(file)", "a file path without a NUL byte")
     p = Path(path)
@@ -60,9 +79,132 @@ def resolve_path(path: str | Path, folder: Path = SCENARIO_DIR) -> Path:
     if p.exists() and not p.is_file():  # a folder, a FIFO, /dev/zero: refused before a read
         read_input_bytes(p)  # raises "a regular file, not a FIFO (named pipe)", ...
     if not p.is_file():
-        known = sorted(x.stem for x in folder.glob("*.toml")) if folder.is_dir() else []
-        raise ScenarioError(p, "(file)", f"an existing file; shipped scenarios and sweeps: {known}")
+        raise _not_found(path, folder, kind)
     return p
+
+
+def _not_found(path: str | Path, folder: Path, kind: str | None) -> InputFileError:
+    """``NAME: no such file, nor a shipped scenario; did you mean 'paper_gantry'? shipped
+    scenarios (apf-mj run NAME): ...; shipped sweeps (apf-mj sweep NAME --out DIR): ...``: the
+    nearest names first; the nearest of the other kind with the command that takes it."""
+    given = shown_path(path)
+    p = Path(path)
+    stem = p.stem if p.suffix == ".toml" else p.name
+    files = shipped(folder)
+    kinds = {s.name: s.kind for s in files}
+    names = {k: [s.name for s in files if s.kind == k] for k in COMMANDS}
+    nearest = close_matches(stem, kinds, n=5)
+    own = [m for m in nearest if kind not in COMMANDS or kinds[m] == kind][:3]
+    hint = did_you_mean(own)
+    if nearest and nearest[0] not in own:  # closest to another kind: `apf-mj run sweep_gantr`
+        other = kinds[nearest[0]]
+        command = COMMANDS[other].replace("NAME", nearest[0])
+        hint = f"did you mean the {other} {nearest[0]!r} ({command})?"
+        own = nearest[:1]
+    what = f"a shipped {kind}" if kind in COMMANDS else "a shipped scenario or sweep"
+    order = sorted(COMMANDS, key=lambda k: k != kind)
+    listing = "; ".join(
+        f"shipped {k}s ({COMMANDS[k]}): {', '.join(names[k])}" for k in order if names[k]
+    )
+    head = f"{given}: no such file, nor {what};"
+    message = " ".join(x for x in (head, hint, listing or f"none shipped in {folder}") if x)
+    return InputFileError(given, message, own)
+
+
+def kind_error(path: str | Path, found: str, kind: str) -> InputFileError:
+    """The error for a file of the kind ``found`` given where one of ``kind`` goes: ``NAME: a
+    sweep file, not a scenario (it names a base scenario); run it with: apf-mj sweep NAME --out
+    DIR``."""
+    given = shown_path(path)
+    why = {
+        "sweep": "it names a base scenario",
+        "sweep set": "it names its parts",
+        "scenario": "it names no base scenario",
+    }[found]
+    command = COMMANDS["scenario" if found == "scenario" else "sweep"].replace("NAME", given)
+    return InputFileError(
+        given, f"{given}: a {found} file, not a {kind} ({why}); run it with: {command}"
+    )
+
+
+_KEY_PART = re.compile(r"\[(\d+)\]|([^.\[\]]+)")
+
+
+def _key_parts(key: str) -> list[str | int]:
+    """``obstacles[1].radius`` -> ["obstacles", 1, "radius"]."""
+    return [int(i) if i else name for i, name in _KEY_PART.findall(key)]
+
+
+def _holds(node: Any, parts: list[str | int]) -> bool:
+    """Whether ``node`` (a document, or a value set by an override) has the key ``parts``."""
+    for part in parts:
+        if isinstance(part, int) and isinstance(node, list) and -len(node) <= part < len(node):
+            node = node[part]
+        elif isinstance(part, str) and isinstance(node, dict) and part in node:
+            node = node[part]
+        else:
+            return False
+    return True
+
+
+def _set_by(value: Any, rest: list[str | int], document: dict, key: list[str | int]) -> bool:
+    """Whether the key ``key`` (``rest`` below the override's own key) is the override's: set in
+    its ``value``, absent from the file's ``document``, or under an array the override
+    replaced whole (a key missing from a table of ``obstacles = [...]``)."""
+    if _holds(value, rest) or not _holds(document, key) or str(key[0]) in REPLACED_TABLES:
+        return True
+    node = value
+    for part in rest:
+        if isinstance(node, list):
+            return True
+        if not isinstance(node, dict) or part not in node:
+            return False
+        node = node[part]
+    return False
+
+
+def _override_of(exc: ScenarioError, overrides: dict[str, Any], document: dict, applying: bool):
+    """The override (its key as given) that ``exc`` is about, or None: the key it set (in either
+    spelling of a planner setting), a key inside the table or array it set, or a key it made
+    (``--set plannr.k_rep=1`` makes the unknown top-level key ``plannr``)."""
+    wrong = _key_parts(exc.key)
+    for given, value in overrides.items():
+        for key, v in override_spellings(given, value):
+            parts: list[str | int] = list(key.split("."))
+            if wrong == parts:
+                return given
+            if wrong[: len(parts)] == parts and _set_by(v, wrong[len(parts) :], document, wrong):
+                return given
+            if parts[: len(wrong)] == wrong and (applying or not _holds(document, wrong)):
+                return given
+    return None
+
+
+def blame_override(
+    exc: ScenarioError, overrides: dict[str, Any] | None, document: dict, path, applying=False
+) -> ScenarioError:
+    """``exc`` (raised on the file ``path`` with ``overrides`` applied to its ``document``) as an
+    :class:`~apf_mj.errors.OverrideError` naming the override when it is about one (``--set
+    planner.k_rpe: unknown key in [planner]; did you mean 'k_rep'?``), else ``exc`` itself.
+    ``applying``: raised while the overrides were applied (:func:`apply_overrides`)."""
+    if not overrides or isinstance(exc, OverrideError) or exc.path != str(path):
+        return exc
+    given = _override_of(exc, overrides, document, applying)
+    return exc if given is None else OverrideError(given, exc)
+
+
+def read_with_overrides(path: Path, overrides: dict[str, Any] | None, build: Callable):
+    """``build(document, path)`` of the file ``path`` with ``overrides`` applied; an error
+    about an override names it (:func:`blame_override`), not the file."""
+    document = read_toml(path)
+    try:
+        data = apply_overrides(document, overrides, path)
+    except ScenarioError as exc:
+        raise blame_override(exc, overrides, document, path, applying=True) from None
+    try:
+        return build(data, path)
+    except ScenarioError as exc:
+        raise blame_override(exc, overrides, document, path) from None
 
 
 def nesting_depth(value: Any, limit: int = MAX_NESTING) -> int:

@@ -28,8 +28,9 @@ import numpy as np
 
 from ..obstacles.base import MAX_COORDINATE
 from ..settings import episode_budget_fault, motion_budget_fault
-from .documents import read_toml, resolve_path
+from .documents import kind_error, read_toml, resolve_path
 from .planner import PLANNER, algorithm_fault, flat_planner, read_planner
+from .scenario import TOP as SCENARIO_TOP
 from .scenario import load_scenario, scenario_from_dict
 from .tables import REQUIRED, Key, Reader, Table, read_table
 
@@ -461,8 +462,10 @@ def _read_variants(r: Reader, data: dict, top: dict, base: Scenario, ends: list)
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file (a bare name looks in ``scenarios/``)."""
-    p = resolve_path(path)
+    p = resolve_path(path, kind="sweep")
     data = read_toml(p)
+    if data and "base" not in data and "parts" not in data and set(data) <= set(SCENARIO_TOP.names):
+        raise kind_error(path, "scenario", "sweep")  # `apf-mj sweep paper_gantry`
     r = Reader(p)
     top = read_table(r, data, TOP)
     base, base_document = _read_base(r, p, top)

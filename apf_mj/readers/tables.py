@@ -6,7 +6,8 @@ extends the idea to every table of a scenario or sweep file: a :class:`Table` is
 its :class:`Key` s (name, type, bounds or choices, unit, default, and what an error says is
 expected), and :func:`read_table` checks a parsed table against it: unknown keys, missing
 required ones, each value's type, bounds, choices and further rules, in the declared order. The
-readers (:mod:`.scenario`, :mod:`.sweep`, :mod:`.planner`) declare their tables and keep only the
+readers (:mod:`apf_mj.readers.scenario`, :mod:`apf_mj.readers.sweep`,
+:mod:`apf_mj.readers.planner`) declare their tables and keep only the
 checks that relate several keys (a pose given twice, an IK solution that must exist) in code.
 
 :class:`Reader` is the typed look-up that raises each error: a
@@ -22,7 +23,7 @@ from pathlib import Path
 from typing import Any, Literal, NoReturn, overload
 
 from ..checks import joint_range_fault
-from ..errors import ScenarioError
+from ..errors import ScenarioError, UnknownKeyError
 from ..robots import UR5, Robot
 from .angles import parse_angle
 
@@ -210,9 +211,11 @@ class Reader:
         return d[key]
 
     def check_keys(self, d: dict, allowed, prefix: str, where: str):
+        """Every key of ``d`` among ``allowed``; else an :class:`UnknownKeyError` naming the
+        nearest allowed keys (``did you mean 'k_rep'?``)."""
         for k in d:
             if k not in allowed:
-                self.fail(f"{prefix}{k}", f"one of {sorted(allowed)} in {where} (unknown key)")
+                raise UnknownKeyError(self.path, f"{prefix}{k}", k, allowed, where)
 
     def number(
         self,

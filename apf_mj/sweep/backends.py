@@ -30,6 +30,8 @@ import logging
 import os
 import signal
 import sys
+import threading
+import time
 from collections.abc import Iterable, Iterator
 from dataclasses import replace
 from typing import Any
@@ -525,8 +527,122 @@ def _check_address(address: str, timeout: float = 10.0) -> None:
         ) from None
 
 
+#: Longest waits [s] for ``ray.init``: to connect to ``--address`` (an address that answers the
+#: reachability check can still hang it for minutes, when Ray rewrites 127.0.0.1 to another
+#: interface of this machine) and to start a local Ray. ``APF_MJ_RAY_TIMEOUT`` (seconds) sets both.
+RAY_CONNECT_TIMEOUT = 60.0
+RAY_START_TIMEOUT = 120.0
+_RAY_TIMEOUT_ENV = "APF_MJ_RAY_TIMEOUT"
+
+
+def ray_init_timeout(address: str | None) -> float:
+    """How long ``ray.init`` may take [s]: ``APF_MJ_RAY_TIMEOUT``, else
+    :data:`RAY_CONNECT_TIMEOUT` with an address, :data:`RAY_START_TIMEOUT` without."""
+    raw = os.environ.get(_RAY_TIMEOUT_ENV, "").strip()
+    if raw:
+        try:
+            value = float(raw)
+        except ValueError:
+            value = float("nan")
+        if not 0 < value <= 86400:  # also NaN
+            raise ApfMjError(f"{_RAY_TIMEOUT_ENV}: expected seconds in (0, 86400], got {raw!r}")
+        return value
+    return RAY_CONNECT_TIMEOUT if address else RAY_START_TIMEOUT
+
+
+class _RayInitLog(logging.Filter):
+    """Drops Ray's warning that a ray.init outside the main thread sets no SIGTERM handler (the
+    sweep's own handler stays: SIGTERM still stops it with its resume message), and keeps the
+    address Ray says it connects to (``tried``: it may differ from the one given)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.tried: str | None = None
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = str(record.msg)
+        if "not the main thread" in text:
+            return False
+        if "Connecting to existing Ray cluster at address" in text:
+            self.tried = record.getMessage().rpartition("address:")[2].strip(" .") or None
+        return True
+
+
+#: Set once this process's Ray is shut down: the threads that ran ``ray.init`` may end.
+_RAY_INIT_RELEASE: list[threading.Event] = []
+
+
+def _ray_init_within(ray, timeout: float, where: str | None, **kwargs) -> None:
+    """``ray.init(**kwargs)``, given up after ``timeout`` seconds: it runs in a daemon thread
+    that this thread waits for, so Ctrl-C acts at once too (a hung ``ray.init`` waits in C++,
+    where the main thread's signal handlers would not run). ``where``: the address (None: a
+    local Ray), for the message.
+
+    The thread outlives a successful ``ray.init`` until :func:`_release_ray_init` (after
+    ``ray.shutdown``): the processes of a local Ray die with the thread that started them
+    (Ray starts them with PR_SET_PDEATHSIG, which follows the thread, not the process).
+
+    Raises:
+        ApfMjError: the bound passed (one line naming the address and the bound).
+    """
+    outcome: dict[str, BaseException] = {}
+    finished = threading.Event()
+    release = threading.Event()
+
+    def init() -> None:
+        try:
+            ray.init(**kwargs)
+        except BaseException as exc:  # noqa: BLE001 - handed to the waiting thread
+            outcome["error"] = exc
+            return
+        finally:
+            finished.set()
+        release.wait()  # Ray's processes live as long as this thread
+
+    seen = _RayInitLog()
+    ray_log = logging.getLogger("ray._private.worker")
+    ray_log.addFilter(seen)
+    try:
+        threading.Thread(target=init, name="apf-mj ray.init", daemon=True).start()
+        # Short waits: this thread runs a signal's handler (Ctrl-C) within 0.25 s, even when
+        # the signal went to another thread.
+        deadline = time.monotonic() + timeout
+        while not finished.is_set() and time.monotonic() < deadline:
+            finished.wait(min(0.25, max(deadline - time.monotonic(), 0.0)))
+    finally:
+        ray_log.removeFilter(seen)
+    if not finished.is_set():
+        raise ApfMjError(_ray_timeout_message(where, timeout, seen.tried))
+    if "error" in outcome:
+        raise outcome["error"]
+    _RAY_INIT_RELEASE.append(release)
+
+
+def _release_ray_init() -> None:
+    """Let the threads that ran ``ray.init`` end (Ray is shut down)."""
+    while _RAY_INIT_RELEASE:
+        _RAY_INIT_RELEASE.pop().set()
+
+
+def _ray_timeout_message(address: str | None, timeout: float, tried: str | None = None) -> str:
+    longer = f"set {_RAY_TIMEOUT_ENV}=SECONDS to wait longer"
+    if not address:
+        return f"a local Ray did not start within {timeout:g} s ({longer})"
+    host = address.removeprefix("ray://").rpartition(":")[0].strip("[]")
+    if tried and tried.rpartition(":")[0].strip("[]") != host:
+        rewritten = f"Ray rewrote it to {tried}"
+    else:
+        rewritten = "Ray may have rewritten it to another interface of this machine"
+    return (
+        f"--address {address}: Ray did not connect within {timeout:g} s (the address answers, "
+        f"but ray.init hangs: {rewritten}; give the address that `ray start --head` printed, "
+        f"or check `ray status` on the head node; {longer})"
+    )
+
+
 def _ray_start(ray, workers: int | None, address: str | None, ship_package: bool) -> bool:
-    """Start or connect Ray unless this process is connected; whether this call started it."""
+    """Start or connect Ray unless this process is connected; whether this call started it.
+    ``ray.init`` gets :func:`ray_init_timeout` seconds (:func:`_ray_init_within`)."""
     # Ray takes folders per job only
     env: dict[str, Any] = {"runtime_env": ship_env()} if ship_package else {}
     if ray.is_initialized():
@@ -536,13 +652,17 @@ def _ray_start(ray, workers: int | None, address: str | None, ship_package: bool
                 "runtime_env=apf_mj.sweep.backends.ship_env() to its ray.init instead"
             )
         return False
+    timeout = ray_init_timeout(address)
     if address:
-        _check_address(address)
+        _check_address(address, timeout=min(10.0, timeout))
     try:
         if address:
-            ray.init(address=address, log_to_driver=False, **env)
+            _ray_init_within(ray, timeout, address, address=address, log_to_driver=False, **env)
         else:
-            ray.init(
+            _ray_init_within(
+                ray,
+                timeout,
+                None,
                 num_cpus=workers or os.cpu_count() or 1,
                 include_dashboard=False,
                 log_to_driver=False,
@@ -654,6 +774,7 @@ def ray_backend(
     finally:
         if started:
             ray.shutdown()  # the job ends: Ray stops its tasks
+            _release_ray_init()
         else:
             for r in in_flight:
                 try:
