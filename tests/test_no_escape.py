@@ -65,11 +65,13 @@ FOLDER_NAMES = (
     "sweep.json",
     "rejected.txt",
     "report.md",
+    "report.html",
     "summary.json",
     "episodes_sorted.csv",
     "outcomes.png",
     "success_by_variant.png",
     "clearance_histogram.png",
+    "success_by_parameter.png",
 )
 
 

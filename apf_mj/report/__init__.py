@@ -1,13 +1,18 @@
-"""A sweep's report: ``apf-mj report DIR`` writes ``report.md``, ``summary.json`` and plots
-(:func:`write_report`).
+"""A sweep's report: ``apf-mj report DIR`` writes ``report.md``, ``report.html``,
+``summary.json`` and the figures (:func:`write_report`).
 
 The package, one concept per module:
 
 - :mod:`.statistics`: the numbers (:func:`summarize` per variant with Wilson intervals,
   percentiles and the outcome breakdown, :func:`paired_comparison` with McNemar's exact test
   and Holm's adjustment, :func:`by_speed`), and what they count;
-- :mod:`.markdown`: the text of ``report.md`` (one folder's, a sweep set's);
+- :mod:`.parameters`: which row columns hold what the sweep file draws (its ranges), and
+  their values;
 - :mod:`.plots`: the figures (a sweep's, and an episode's :func:`~.plots.plot_episode`);
+- :mod:`.videos`: the failure videos rendered into the folder;
+- :mod:`.markdown`: the text of ``report.md`` (one folder's, a sweep set's), with its figures
+  and videos linked;
+- :mod:`.html`: that text as ``report.html`` (the figures shown, the videos playing);
 - here: reading a results folder (or a sweep set's folder of them) and writing the report's
   files, atomically and never through a link.
 """
@@ -22,11 +27,13 @@ from pathlib import Path
 
 from ..errors import ApfMjError
 from ..outputs import resolve_folder, write_atomic
-from ..sweep.results import CSV_NAME, read_folder
+from ..sweep.results import CSV_NAME, Index, read_folder, read_meta
 from ..sweep.sets import part_folder, set_parts
 from ..sweep.table import Table
-from .markdown import report_markdown, set_markdown
-from .plots import sweep_plots
+from .html import markdown_html
+from .markdown import Media, report_markdown, set_markdown
+from .parameters import SweptValues
+from .plots import have_matplotlib, sweep_plots
 from .statistics import (
     ALL_OUTCOMES,
     INVALID,
@@ -37,6 +44,7 @@ from .statistics import (
     summarize,
     wilson_interval,
 )
+from .videos import failure_videos
 
 __all__ = [
     "ALL_OUTCOMES",
@@ -51,6 +59,8 @@ __all__ = [
 ]
 
 log = logging.getLogger("apf_mj")
+#: The report as a page, beside ``report.md``.
+HTML_NAME = "report.html"
 
 
 def _write_set_report(out: Path, parts: list[dict], *, plots: bool) -> dict:
@@ -58,6 +68,7 @@ def _write_set_report(out: Path, parts: list[dict], *, plots: bool) -> dict:
     combined: dict = {}
     rows: list[tuple[str, str, dict | None]] = []
     tables: list[Table] = []
+    reports: list[tuple[str, str]] = []
     for part in parts:
         folder = part_folder(out, part["name"])
         if not os.path.lexists(folder / CSV_NAME):
@@ -68,10 +79,13 @@ def _write_set_report(out: Path, parts: list[dict], *, plots: bool) -> dict:
             combined[f"{part['name']}: {label}"] = s
             rows.append((part["name"], label, s))
         tables.append(table)
+        reports.append((part["name"], part["name"]))
     speeds = by_speed(Table.concat(tables))
     doc = {"parts": combined, **({"by_speed": speeds} if speeds else {})}
-    report = set_markdown(out.name, rows, speeds)
-    _write_outputs(out, {"summary.json": _json(doc), "report.md": report})
+    report = set_markdown(out.name, rows, speeds, reports)
+    _write_outputs(
+        out, {"summary.json": _json(doc), "report.md": report, HTML_NAME: markdown_html(report)}
+    )
     return combined
 
 
@@ -99,12 +113,44 @@ def _write_outputs(out: Path, files: dict[str, str]) -> None:
             raise ApfMjError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
 
 
+def _read(out: Path) -> tuple[Table, SweptValues, Index, dict]:
+    """The folder's rows as a table, the swept parameters' values, the index and
+    ``sweep.json``, in one pass over ``episodes.csv``."""
+    table = Table()
+    swept = SweptValues(read_meta(out) if out.is_dir() else None)
+
+    def collector(header: list[str]):
+        rows, values = table.collector(header), swept.collector(header)
+
+        def collect(cells: list[str]) -> None:
+            rows(cells)
+            values(cells)
+
+        return collect
+
+    ix, meta = read_folder(out, outcomes=ALL_OUTCOMES, collector=collector)
+    table.keep(ix.kept)
+    swept.keep(ix.kept)
+    return table, swept, ix, meta
+
+
+def _figures(summary: dict, table: Table, swept: SweptValues, out: Path, meta: dict, plots: bool):
+    """Draw the figures: (their file names, why there are none)."""
+    if not plots:
+        return [], "the report was written without plots (`apf-mj report --no-plots`)"
+    if not have_matplotlib():
+        return [], "matplotlib is not installed (`pip install 'apf-mj[plot]'`)"
+    try:
+        paths = sweep_plots(summary, table, out, str(meta.get("name") or ""), swept.values())
+    except OSError as exc:
+        raise ApfMjError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
+    return [p.name for p in paths], ""
+
+
 def _report_folder(out: Path, *, plots: bool) -> tuple[dict, Table]:
     """Report one sweep's results folder: (its summary, its rows as a table)."""
     csv_path = out / CSV_NAME
-    table = Table()
-    ix, meta = read_folder(out, outcomes=ALL_OUTCOMES, collector=table.collector)
-    table.keep(ix.kept)
+    table, swept, ix, meta = _read(out)
     problems = ix.problems(csv_path)
     for line in problems:
         log.warning(line)
@@ -116,28 +162,27 @@ def _report_folder(out: Path, *, plots: bool) -> tuple[dict, Table]:
     doc = {"meta": meta, "variants": summary, "paired": paired, "data_problems": problems}
     if speeds:
         doc["by_speed"] = speeds
+    figures, no_figures = _figures(summary, table, swept, out, meta, plots)
+    videos, more = failure_videos(out, table)
+    media = Media(figures, no_figures, videos, more)
+    report = report_markdown(summary, meta, problems, paired, speeds, media)
     _write_outputs(
         out,
-        {
-            "summary.json": _json(doc),
-            "report.md": report_markdown(summary, meta, problems, paired, speeds),
-        },
+        {"summary.json": _json(doc), "report.md": report, HTML_NAME: markdown_html(report)},
     )
-    if plots:
-        try:
-            sweep_plots(summary, table, out, str(meta.get("name") or ""))
-        except OSError as exc:
-            raise ApfMjError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
     return summary, table
 
 
 def write_report(out_dir, *, plots: bool = True) -> dict:
     """Read ``OUT/episodes.csv`` (checked against ``OUT/sweep.json``: a row of another sweep
-    is a bad line, named in the report); write ``report.md``, ``summary.json`` and plots;
-    return the summary. Memory stays bounded whatever the number of rows (a column store,
-    :class:`~apf_mj.sweep.table.Table`). A sweep set's folder (:mod:`apf_mj.sweep.sets`)
-    reports each part in its own folder and writes one table of them all in
-    ``OUT/report.md``; its summary's labels are ``PART: VARIANT``. No file is written through
+    is a bad line, named in the report); write the figures (with matplotlib, unless
+    ``plots`` is false), ``report.md`` (the tables, the figures and the failure videos of
+    ``OUT/videos/`` linked), ``report.html`` (the same as a page: the figures shown, the
+    videos playing) and ``summary.json``; return the summary. Memory stays bounded whatever
+    the number of rows (a column store, :class:`~apf_mj.sweep.table.Table`). A sweep set's
+    folder (:mod:`apf_mj.sweep.sets`) reports each part in its own folder and writes one table
+    of them all in ``OUT/report.md`` and ``OUT/report.html``, linking the parts' reports; its
+    summary's labels are ``PART: VARIANT``. No file is written through
     a symbolic link (:mod:`apf_mj.outputs`)."""
     out = resolve_folder(out_dir, "results folder")
     parts = set_parts(out) if out.is_dir() else None

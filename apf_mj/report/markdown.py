@@ -1,17 +1,95 @@
 """The text of a sweep's report: ``report.md`` of one results folder (:func:`report_markdown`:
 the variants side by side, the notes, the table against the obstacle's speed, the paired
-comparison) and of a sweep set's folder (:func:`set_markdown`: one row per part and variant).
-The numbers come from :mod:`.statistics`; this module only writes them."""
+comparison, the figures and the failure videos, linked relative to the folder) and of a sweep
+set's folder (:func:`set_markdown`: one row per part and variant, links to the parts' reports).
+The numbers come from :mod:`.statistics`; this module only writes them (``report.html`` is
+this text as a page, :mod:`.html`)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from functools import partial
 from typing import cast
+from urllib.parse import quote
 
 from ..sweep.results import ALL_OUTCOMES
+from .plots import FIGURES, short_label
+from .videos import Video
 
-__all__ = ["report_markdown", "set_markdown"]
+__all__ = ["Media", "report_markdown", "set_markdown"]
+
+#: Each figure's heading and caption in the report.
+_FIGURE_TEXT = {
+    "success_by_variant.png": (
+        "Success by variant",
+        "Success over valid episodes per variant, with its 95 % Wilson interval; reached / "
+        "valid above each bar.",
+    ),
+    "outcomes.png": (
+        "Outcomes",
+        "The outcome of every row per variant, stacked, with the counts (one colour per "
+        "outcome in every figure: reached green, collision red).",
+    ),
+    "clearance_histogram.png": (
+        "Minimum clearance",
+        "The smallest link-obstacle clearance of each valid episode: one panel per variant on "
+        "the same bins, or a dot per episode below 30 episodes per variant.",
+    ),
+    "success_by_parameter.png": (
+        "Success against the swept parameters",
+        "Success over valid episodes against each parameter the sweep file draws (its ranges, "
+        "as the rows' columns: joint angles, goal position, goal orientation as z-y-x Euler "
+        "angles of its quaternion, obstacle parameters), in bins of equal width; a line per "
+        "variant.",
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Media:
+    """What the report shows besides its tables: the figures written beside it (file names,
+    in the order of :data:`~.plots.FIGURES`), why there are none (``no_figures``), the failure
+    videos (:func:`~.videos.failure_videos`) and how many more are left out."""
+
+    figures: Sequence[str] = ()
+    no_figures: str = ""
+    videos: Sequence[Video] = ()
+    more_videos: int = 0
+
+
+def _figures_markdown(media: Media) -> list[str]:
+    lines = ["", "## Figures", ""]
+    if not media.figures:
+        return lines + [f"No figures: {media.no_figures or 'none were written'}."]
+    for name in sorted(media.figures, key=lambda n: FIGURES.index(n) if n in FIGURES else 99):
+        title, caption = _FIGURE_TEXT.get(name, (name, ""))
+        lines += [f"### {title}", "", f"![{title}]({quote(name)})", ""]
+        if caption:
+            lines += [f"*{caption}*", ""]
+    return lines[:-1]
+
+
+def _videos_markdown(media: Media) -> list[str]:
+    lines = ["", "## Failure videos", ""]
+    if not media.videos:
+        return lines + [
+            "No failure videos in `videos/` (`apf-mj sweep SWEEP --out DIR --video-failures K` "
+            "renders the first K failures, then `apf-mj report DIR` shows them here)."
+        ]
+    lines += [
+        "The failed episodes replayed by `apf-mj sweep --video-failures K` (`report.html` "
+        "plays them):",
+        "",
+    ]
+    for v in media.videos:
+        what = v.outcome.replace("_", " ") if v.outcome else "no such row in episodes.csv"
+        lines.append(
+            f"- [episode {v.episode}, {short_label(v.label)}, start {v.start}: {what}]({v.href})"
+        )
+    if media.more_videos:
+        lines += ["", f"{media.more_videos} more in `videos/`."]
+    return lines
 
 
 def _speed_markdown(table: list[dict]) -> list[str]:
@@ -101,10 +179,12 @@ def report_markdown(
     problems: list[str] | tuple = (),
     paired: list[dict] | tuple = (),
     speeds: list[dict] | tuple = (),
+    media: Media | None = None,
 ) -> str:
     """``report.md`` of one results folder: ``summary`` (:func:`~.statistics.summarize`), the
     folder's ``sweep.json`` (``meta``), its data problems, the pairs
-    (:func:`~.statistics.paired_comparison`) and the speed bins (:func:`~.statistics.by_speed`)."""
+    (:func:`~.statistics.paired_comparison`), the speed bins (:func:`~.statistics.by_speed`)
+    and, given ``media``, the figures and failure videos (relative links)."""
     labels = list(summary)
     lines = [f"# Sweep report: {meta.get('name', '')}", ""]
     if meta:
@@ -202,6 +282,8 @@ def report_markdown(
     ]
     lines += _speed_markdown(list(speeds))
     lines += _paired_markdown(list(paired))
+    if media is not None:
+        lines += _figures_markdown(media) + _videos_markdown(media)
     lines.append("")
     return "\n".join(lines)
 
@@ -234,9 +316,16 @@ def _set_row(part: str, label: str, s: dict) -> str:
     )
 
 
-def set_markdown(name: str, rows: list[tuple[str, str, dict | None]], speeds: list[dict]) -> str:
+def set_markdown(
+    name: str,
+    rows: list[tuple[str, str, dict | None]],
+    speeds: list[dict],
+    reports: Sequence[tuple[str, str]] = (),
+) -> str:
     """``report.md`` of a sweep set's folder ``name``: ``rows`` (part, variant, its summary; None
-    for a part not run yet) in one table, then the speed bins of every part together."""
+    for a part not run yet) in one table, then the speed bins of every part together, then
+    links to the parts' own reports (``reports``: (part, its report's path relative to the
+    set's folder))."""
     lines = [f"# Sweep set report: {name}", "", _SET_HEADER, _SET_RULE]
     for part, label, s in rows:
         lines.append(
@@ -251,6 +340,11 @@ def set_markdown(name: str, rows: list[tuple[str, str, dict | None]], speeds: li
         'Wilson interval ("of valid": a part without labels, e.g. a moving scene, over its '
         "valid episodes). Collisions: episodes with any robot-obstacle, robot-floor or self "
         "contact. Each part's own report is in its folder.",
-        "",
     ]
+    if reports:
+        lines += ["", "## The parts' reports", ""]
+        for part, folder in reports:
+            md, html = quote(f"{folder}/report.md"), quote(f"{folder}/report.html")
+            lines.append(f"- {part}: [report.md]({md}), [report.html]({html})")
+    lines.append("")
     return "\n".join(lines)
