@@ -2,6 +2,9 @@
 #   make demo   creates .venv, installs apf-mj, runs the main job (the paper's scenarios)
 #   make test   creates .venv, installs apf-mj with its test tools, runs the test suite
 #   make test-fast   the same set-up, then the fast tier only (no `slow` system tests)
+#   make docs        the documentation (Sphinx, furo), warnings as errors: docs/_build/html
+#   make docs-figures   the docs' tables from docs/data/ (MEASURE=1: measure them again;
+#                    RESULTS="DIR ..." stores sweep results folders' summaries first)
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -10,12 +13,12 @@ STAMP := $(VENV)/.installed
 WORKERS ?= 2
 PYTEST := MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q
 
-.PHONY: demo test test-fast lint typecheck bench clean
+.PHONY: demo test test-fast lint typecheck bench docs docs-figures clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev,plot,dm,ray,plan,robots,mbm]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,plot,dm,ray,plan,robots,mbm,docs]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -43,5 +46,19 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
+# The documentation: the generated tables (from the stored data, seconds), then Sphinx with
+# warnings as errors. The API pages are generated into docs/_autosummary (git-ignored).
+docs: $(STAMP)
+	$(BIN)/python docs/figures.py
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/sphinx-build -W --keep-going -b html docs docs/_build/html
+
+# The docs' figures. Without options: the tables again from docs/data/*.json. MEASURE=1 runs
+# apf-mj bench --json and benchmarks/paper_experiments.py again and renders the picture
+# (a few minutes; GL needed); RESULTS="results/g results/robots" stores those results folders'
+# summaries (docs/data/sweeps/). Commit docs/data/ and docs/_static/ afterwards.
+DOCS_FIGURES_ARGS := $(if $(MEASURE),--measure --picture) $(if $(RESULTS),--results $(RESULTS))
+docs-figures: $(STAMP)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python docs/figures.py $(DOCS_FIGURES_ARGS)
+
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) .pytest_cache docs/_build docs/_autosummary docs/_generated

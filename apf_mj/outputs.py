@@ -10,7 +10,7 @@ Every file apf-mj writes goes through these few functions, so three rules hold e
 - **Only regular files are replaced.** A path that exists and is not a regular file
   (``/dev/full``, a FIFO, a socket) is refused: an atomic rename would replace the device node.
 - **All at once.** :func:`write_atomic` writes a new file beside the target (a fresh name,
-  ``O_CREAT | O_EXCL``), ``fsync``s it and renames it over the target: a kill leaves the old
+  ``O_CREAT | O_EXCL``), calls ``fsync`` on it and renames it over the target: a kill leaves the old
   file or the new one.
 
 Errors are :class:`~apf_mj.errors.ApfMjError` with one line: ``cannot write PATH: REASON``.

@@ -39,8 +39,7 @@ __all__ = [
 
 #: The scenarios of ``apf-mj demo``: the paper's Tables 2 and 3.
 PAPER_SCENARIOS = ("paper_sphere", "paper_gantry")
-#: The moving scenes of the main job: what a reactive planner is for (README, "Moving
-#: obstacles").
+#: The moving scenes of the main job: what a reactive planner is for (:ref:`moving`).
 MOVING_SCENARIOS = ("teleop_gantry", "moving_table", "crossing_sphere")
 #: Outcomes that are no failure of the planner (``sweep_failure_videos`` skips them).
 _NOT_FAILURES = ("reached", "start_in_collision", "goal_in_collision", "unreachable", "error")

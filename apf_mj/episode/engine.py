@@ -25,6 +25,7 @@ robot-floor and self-collision); :class:`Contacts` keeps the counts and their fi
 from __future__ import annotations
 
 import time
+from typing import cast
 
 import mujoco
 import numpy as np
@@ -38,7 +39,7 @@ from ..rotations import quat_angle
 from ..scenario import Scenario
 from ..scene import Scene, build_scene
 from . import observers as obs
-from .result import EpisodeResult, Trajectory, timing
+from .result import EpisodeResult, Outcome, Trajectory, timing
 
 __all__ = ["Contacts", "Episode", "at_goal"]
 
@@ -85,14 +86,15 @@ class Episode:
     """One episode of ``scenario`` (see the module docstring). Arguments as
     :func:`apf_mj.episode.run_episode`'s, checked there.
 
-    Attributes (read by the observers, the batch driver and callers):
-        model, data: the scene's model and this episode's MjData.
-        kin: the measured arm's kinematics (:meth:`kinematics`: at :attr:`q`).
-        q, t, tcp: the measured joints [rad], the time [s] and the TCP position [m] of the last
-            tick.
-        steps: planner steps taken.
-        outcome, reason: how it ended (None while it runs).
-        planner: the planner (None before :meth:`initialize_episode` built it).
+    Its attributes read by the observers, the batch driver and callers:
+
+    * ``model``, ``data``: the scene's model and this episode's MjData;
+    * ``kin``: the measured arm's kinematics (:meth:`kinematics`: at ``q``);
+    * ``q``, ``t``, ``tcp``: the measured joints [rad], the time [s] and the TCP position [m] of
+      the last tick;
+    * ``steps``: planner steps taken;
+    * ``outcome``, ``reason``: how it ended (None while it runs);
+    * ``planner``: the planner (None before :meth:`initialize_episode` built it).
     """
 
     def __init__(
@@ -414,7 +416,7 @@ class Episode:
             scenario=self.scenario.name,
             start_index=self.start_index,
             mode=self.mode,
-            outcome=self.outcome or "step_budget",
+            outcome=cast("Outcome", self.outcome or "step_budget"),  # one of OUTCOMES
             reason=self.reason,
             steps=self.steps,
             sim_time=float(data.time),

@@ -23,7 +23,7 @@ radial one.
 ``RadialGantryField`` keeps the paper's magnitude k/|dX| (the |dX| of Eqs. 19, 22, 23, i.e. the
 exact clearance) and points from the nearest point of the true hollow cylinder toward the critical
 point: symmetric about the axis, continuous across the regions, and it also covers the outer wall
-and the back face. It is the default (README, "Field variants"); it is the generic
+and the back face. It is the default (:ref:`field-variants`); it is the generic
 :class:`~apf_mj.fields.base.GradientField` (the gantry's distance gradient), under its old name.
 
 :func:`literal_force` is the literal field compiled (numba), on :meth:`Gantry.pack`'s parameters,

@@ -12,18 +12,18 @@ R*), and the geometric Jacobian J (6, n) of the flange frame (columns (z_j x (p 
 is its first-order model, de ~ -J dq. Each seed runs damped least squares with adaptive damping
 (Levenberg's): the step solves ``(J_a^T J_a + lam I) dq_a = J_a^T e`` over the active joints a
 (the others stay at their seed values: the redundancy parameter of
-:class:`apf_mj.robots.ik_numeric.NumericIK`); a step that lowers |e|^2 is taken and lam shrinks
+:class:`apf_mj.robots.ik_numeric.NumericIK`); a step that lowers ``|e|^2`` is taken and lam shrinks
 (x 1/3, at least 1e-12), one that does not is refused and lam grows (x 4). A step that would
 move a joint by more than 0.5 rad is scaled down to that (so a seed is drawn into a nearby basin
 rather than thrown across the space, which gives the small basins their share of the seeds).
 Angles are wrapped to [-pi, pi) after each step, never clamped: the joint ranges are applied by
 the caller, at the end.
 
-A seed stops when both |position error| [m] and |rotation error| [rad] are below ``tol`` x 1e-3
-(one Gauss-Newton step past ``tol``, near machine precision), when a taken step moves no joint
-by more than 1e-14 rad, or after 8 slow steps in a row (refused, or keeping more than 90 % of
-|e|^2: a local minimum of |e|^2, the pose is out of reach from there), when lam exceeds 1e12 (no
-descent left), or after ``max_iter`` steps. It has converged when both errors
+A seed stops when both the position error [m] and the rotation error [rad] are below ``tol``
+x 1e-3 (one Gauss-Newton step past ``tol``, near machine precision), when a taken step moves no
+joint by more than 1e-14 rad, or after 8 slow steps in a row (refused, or keeping more than 90 %
+of ``|e|^2``: a local minimum of ``|e|^2``, the pose is out of reach from there), when lam
+exceeds 1e12 (no descent left), or after ``max_iter`` steps. It has converged when both errors
 are below ``tol`` at the end. Everything here is in [m] and [rad].
 """
 
@@ -80,7 +80,7 @@ def flange_pose(origins, flange, q, rot, org, frot, fpos):
 @njit
 def pose_error(target, frot, fpos, err):
     """The 6-vector ``err`` = [p* - p; log(R* R^T)] of the flange (``frot``, ``fpos``) against
-    ``target`` (4, 4) (module docstring); returns |e|^2. The rotation vector's angle is in
+    ``target`` (4, 4) (module docstring); returns ``|e|^2``. The rotation vector's angle is in
     [0, pi]; near pi its axis comes from the symmetric part of R* R^T."""
     m = np.empty((3, 3))
     for k in range(3):

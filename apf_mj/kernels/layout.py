@@ -52,7 +52,7 @@ SELF_PAIR = np.dtype([("a", "i8"), ("b", "i8"), ("ra", "f8"), ("rb", "f8")])
 #: One repulsive field: its obstacle's kind (index into apf_mj.obstacles.ALL_KINDS) and packed
 #: parameters, the literal gantry variant flag, its influence distance rho_0 [m], the links it
 #: acts on (bit j: link j + 1), whether it counts for the reported clearance (not the floor),
-#: and whether its obstacle moves, with its velocity [m/s] (README, "Moving obstacles").
+#: and whether its obstacle moves, with its velocity [m/s] (:ref:`moving`).
 FIELD = np.dtype(
     [
         ("kind", "i8"),

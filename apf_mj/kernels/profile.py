@@ -1,7 +1,8 @@
 """The repulsion profile of Eq. (12), compiled: the magnitude of a repulsive force at a clearance.
 
 The numpy reference is :meth:`apf_mj.planners.apf.APFPlanner.repulsive_forces` (the radial
-fields); the self-collision repulsion (:mod:`.self_collision`) uses the same magnitude.
+fields); the self-collision repulsion (:mod:`apf_mj.kernels.self_collision`) uses the same
+magnitude.
 """
 
 from __future__ import annotations

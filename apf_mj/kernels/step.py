@@ -8,14 +8,14 @@
    surface clearance, within the field's influence distance), their forces (Eq. 12 and its
    profiles; Eqs. 20, 21, 24 for the literal gantry field), the torques of Eq. (13) and the
    weights of Eq. (15);
-3. the self-collision repulsion (:mod:`.self_collision`), the joint-limit term and, for a
-   redundant arm, the null-space projection (:mod:`.joint_limits`);
+3. the self-collision repulsion (:mod:`apf_mj.kernels.self_collision`), the joint-limit term
+   and, for a redundant arm, the null-space projection (:mod:`apf_mj.kernels.joint_limits`);
 4. the local-minimum test (:mod:`.window`) and :func:`start_escape` (Section 3);
 5. Eq. (14), the normalised step of Eqs. (16)-(17) with the slow-down near the goal, the joint
    clamp, and the window update.
 
-The data are named layouts (:mod:`.layout`); the README's "Where the paper's formulas needed a
-decision" and apf_mj/planners/apf.py's docstring explain every choice.
+The data are named layouts (:mod:`apf_mj.kernels.layout`); :ref:`paper-decisions` and
+apf_mj/planners/apf.py's docstring explain every choice.
 """
 
 from __future__ import annotations
@@ -101,8 +101,8 @@ def repel(p, fields, samples, link_index, rot, org, pts, skip_forces, t_rep, alp
     the Eq. (15) weights and into ``f_rep`` (3,) the summed force; with ``skip_forces`` (at the
     goal) a standing obstacle's points are only counted. A moving field's critical point has the
     clearance it will have ``lookahead`` seconds on if the obstacle keeps its velocity v,
-    d_e = d - tau max(0, v . n) (n: the outward normal at the point; README, "Moving
-    obstacles"), so a link is critical within rho_0 + tau |v|. Returns (number of critical
+    d_e = d - tau max(0, v . n) (n: the outward normal at the point;
+    :ref:`moving`), so a link is critical within rho_0 + tau |v|. Returns (number of critical
     points, smallest sampled clearance to an obstacle [m], critical points of moving fields).
     """
     m = samples.shape[0]
@@ -262,10 +262,11 @@ def apf_step(q, q_out, joints, capsules, samples, link_index, fields, pairs, par
         fade = 1.0
     # the secondary terms z: weighted repulsion (Eqs. 13, 15) and the joint-limit term, faded
     # near the goal; for a redundant arm also their null-space part k_N (I - J^+ J) z, unfaded
-    # (README, "Redundancy")
+    # (docs/planner.md, "Redundancy")
     # near the goal; for a redundant arm also their null-space part k_N (I - J^+ J) z, unfaded
-    # (README, "Redundancy"); the moving obstacles' weighted repulsion z_m is never faded, and
-    # its share of the torque sets the step at least: s >= |z_m| / (|T_att + fade z| + |z_m|)
+    # (docs/planner.md, "Redundancy"); the moving obstacles' weighted repulsion z_m is never
+    # faded, and its share of the torque sets the step at least:
+    # s >= |z_m| / (|T_att + fade z| + |z_m|)
     z = np.empty(n)
     z_m = np.empty(n)
     for j in range(n):

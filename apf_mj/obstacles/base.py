@@ -123,7 +123,7 @@ class Param:
             "angles", "quat", "int"); it fixes how a scenario file is read and bounded.
         default: the value when the key is absent (None: the kind's own default, e.g. no
             orientation), or :data:`REQUIRED`.
-        doc: one line for the reader (the README's table).
+        doc: one line for the reader (the table of :ref:`obstacle-kinds`).
         rangeable: whether a sweep may draw it from ``<name>_low``/``<name>_high`` (such a
             parameter also gets CSV columns in the sweep's results).
         bounds: (lo, hi) of each component; None: :data:`KIND_BOUNDS` of its kind.

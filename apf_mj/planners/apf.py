@@ -14,7 +14,7 @@ One :meth:`APFPlanner.step` does, at the planner's joint configuration q_n:
 5. the step of Eqs. (16)-(17), dq = C s T / |T|, with s in (0, 1] shrinking with the remaining
    goal error, and q_{n+1} = q_n + dq clamped to the joint ranges.
 
-Choices where the paper is silent or does not work as printed (also in the README):
+Choices where the paper is silent or does not work as printed (also in :ref:`paper-decisions`):
 
 * Eq. (12)'s magnitude k_rep / |dX| jumps from k_rep / rho_0 to 0 where a point leaves the
   influence distance rho_0; points flickering across it make the path chatter (18 % of the

@@ -4,7 +4,7 @@
 maps the names of arms read from files that installed packages ship (the Panda, the Jaco) to
 their :class:`~apf_mj.robots.files.RobotSource`, read on first use. :func:`get_robot` looks up
 either. Adding an arm: one module here that builds its :class:`Robot` (or names its file), and
-one line in ``ROBOTS`` (or ``FILE_ROBOTS``) (README, "Robots").
+one line in ``ROBOTS`` (or ``FILE_ROBOTS``) (:ref:`adding-an-arm`).
 """
 
 from __future__ import annotations

@@ -51,7 +51,7 @@ _ARMATURE = 0.1  # [kg m^2]
 #: forearm and the wrist 2 housing (which sits on the forearm's line at every q), and the wrist 1
 #: and wrist 3 housings (d5 apart along joint 5's axis). On the UR5 their clearance stays in
 #: 1.6-1.7 cm and 1.3-3.0 cm over 3000 random configurations; as self-collision pairs they would
-#: be repelled in every pose (README, "Self-collision").
+#: be repelled in every pose (docs/planner.md, "Self-collision").
 UR_SELF_COLLISION_EXCLUDE = (("forearm", "wrist_2_housing"), ("wrist_1", "wrist_3"))
 
 

@@ -7,7 +7,7 @@ clearance, planners, scenes and scenarios take their data from it. Every per-joi
 :attr:`Robot.njoints` entries (links and joints are numbered 1..n, as the DH frames are).
 
 Adding an arm is one module in :mod:`apf_mj.robots` that builds a :class:`Robot`, and one line in
-the registry :data:`apf_mj.robots.ROBOTS` (README, "Robots").
+the registry :data:`apf_mj.robots.ROBOTS` (:ref:`robots`).
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ iiwa_description/iiwa7/iiwa7_with_box_collision.sdf`` and IFL-CAMP/iiwa_stack
 ``iiwa_description/urdf/iiwa7.xacro``, https://github.com/IFL-CAMP/iiwa_stack); frames 1 and 2,
 3 and 4, 5 and 6 share their origins (the shoulder, elbow and wrist points).
 
-Sources (README, "Robots"):
+Sources (:ref:`robots`):
 
 * joint ranges +-170, +-120, +-170, +-120, +-170, +-120, +-175 deg, speed limits 98, 98, 100,
   130, 140, 180, 180 deg/s and maximum joint torques 176, 176, 110, 110, 110, 40, 40 N m (the

@@ -12,7 +12,7 @@ of them by the bitmasks; each of the robot's self-collision pairs
 less the excluded neighbours) is an explicit ``<pair>``, so MuJoCo checks exactly those.
 
 Collision geometry (the paper's "poly-articulated cylinders") is the robot's capsules (group 3);
-masses, joint ranges and servo gains are the robot's (:mod:`apf_mj.robots`, README "Robots").
+masses, joint ranges and servo gains are the robot's (:mod:`apf_mj.robots`, :ref:`robots`).
 What a frame shows are the visual geoms (group 2: no contacts, no mass) of the robot's family
 style, :mod:`apf_mj.robots.visuals` (joint housings, tubes, base, tool). The model
 names its robot (and its tool) in custom text elements (:data:`ROBOT_TEXT`, :data:`TOOL_TEXT`),

@@ -1,4 +1,4 @@
-"""The UR10 (Universal Robots), in the UR5's modified-DH form (README, "Robots").
+"""The UR10 (Universal Robots), in the UR5's modified-DH form (:ref:`robots`).
 
 Sources: DH parameters from Universal Robots' "DH parameters for calculations of forward and
 inverse kinematics" (d1 0.1273, a2 -0.612, a3 -0.5723, d4 0.163941, d5 0.1157, d6 0.0922 m);

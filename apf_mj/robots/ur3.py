@@ -1,4 +1,4 @@
-"""The UR3 (Universal Robots), in the UR5's modified-DH form (README, "Robots").
+"""The UR3 (Universal Robots), in the UR5's modified-DH form (:ref:`robots`).
 
 Sources: DH parameters from Universal Robots' "DH parameters for calculations of forward and
 inverse kinematics" (d1 0.1519, a2 -0.24365, a3 -0.21325, d4 0.11235, d5 0.08535, d6 0.0819 m);

@@ -1,6 +1,6 @@
 """The UR5: the paper's robot (its Table 1 is Universal Robots' published UR5 DH table).
 
-Sources (README, "Robots"): DH parameters from Universal Robots' "DH parameters for calculations
+Sources (:ref:`robots`): DH parameters from Universal Robots' "DH parameters for calculations
 of forward and inverse kinematics"; masses from ROS-Industrial's ``ur_description``
 (physical_parameters.yaml); joint speeds from the UR5 technical specifications (180 deg/s on
 every joint). Offsets along the joint axes (shoulder 0.13585 m, elbow 0.1197 m, wrist 0.093 m;

@@ -1,7 +1,7 @@
 """Scenario sweeps: randomised problems x a grid of planner variants, resumable, on a process pool
 or on Ray.
 
-A sweep file (TOML, see README "Sweeps") names a base scenario and what varies. Problem ``i`` is
+A sweep file (TOML, see :ref:`sweeps`) names a base scenario and what varies. Problem ``i`` is
 drawn from ``numpy.random.default_rng([seed, i])`` alone, so a sweep gives the same problems,
 and the same rows, whatever the worker count or the backend. Every problem runs once per planner
 variant (the cartesian product of ``[variants]``, or the ``[[variant]]`` list), so variants

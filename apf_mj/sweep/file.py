@@ -1,4 +1,4 @@
-"""A sweep file (TOML, README "Sweeps"): what varies around a base scenario, as a frozen
+"""A sweep file (TOML, :ref:`sweeps`): what varies around a base scenario, as a frozen
 :class:`Sweep`.
 
 The file is read and checked by :mod:`apf_mj.readers.sweep` (:func:`load_sweep`, importable from
