@@ -17,7 +17,6 @@ import apf_mj
 from apf_mj.cli import main
 from apf_mj.errors import ApfMjError
 from apf_mj.report import holm_adjust, mcnemar_exact, paired_comparison, write_report
-from apf_mj.scenario import SCENARIO_DIR
 from apf_mj.sweep import (
     ROW_KEY,
     column_types,
@@ -30,28 +29,12 @@ from apf_mj.sweep import (
 from apf_mj.sweep.results import CSV_NAME, META_NAME, format_rows, scan
 from apf_mj.sweep.rows import error_rows, sweep_cells, variant_columns
 
-from ._folders import write_folder
+from ._folders import sphere_sweep_head, write_folder
 
 #: Three variants that set different keys: each row must still have every variant_ column.
-SWEEP = f"""
-name = "analysis"
-base = "{SCENARIO_DIR / "paper_sphere.toml"}"
-episodes = 3
-seed = 3
-mode = "kinematic"
-
-[start]
-q_low = ["-pi/1.7 - 0.2", "-pi/3 - 0.1", "pi/4 - 0.1", 0.4, 0.7, 0.0]
-q_high = ["-pi/1.7 + 0.2", "-pi/3 + 0.1", "pi/4 + 0.1", 0.6, 0.9, 0.3]
-
-[[obstacles]]
-index = 0
-between_low = 0.3
-between_high = 0.7
-offset = 0.05
-radius_low = 0.1
-radius_high = 0.25
-
+SWEEP = (
+    sphere_sweep_head("analysis", 3)
+    + """
 [[variant]]
 max_steps = 300
 
@@ -64,6 +47,7 @@ escape_gain = 2
 algorithm = "apf-khatib"
 max_steps = 300
 """
+)
 
 
 @pytest.fixture(scope="module")

@@ -109,3 +109,17 @@ def test_the_last_stretch_is_followed_directly_to_the_goal_configuration():
     p.set_obstacle(0, sc.obstacles[0])  # it "moved" (to where it is): the path is stale
     assert not p._direct and p._path_stale
     assert not p._go_direct()
+
+
+def test_building_the_planner_asks_nothing_its_reset_asks_from_the_start(monkeypatch):
+    """The planner is built at q = 0 and reset to the episode's start: only the reset may ask
+    the oracle (a query from q = 0 would search for up to ompl_budget per rung, for nothing)."""
+    asked = []
+    monkeypatch.setattr(GuidedAPFPlanner, "_plan", lambda self: asked.append(self.q.copy()))
+    monkeypatch.setattr(GuidedAPFPlanner, "_own_branch_blocked", lambda self: True)
+    sc = load_scenario("paper_table4", {"planner.algorithm": "apf-guided"})
+    planner = make_planner(Problem.from_scenario(sc, build_scene(sc)))
+    assert asked == []
+    q0 = sc.start_configurations()[0]
+    planner.reset(q0)
+    assert len(asked) == 1 and np.array_equal(asked[0], q0)

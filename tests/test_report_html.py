@@ -33,36 +33,18 @@ from apf_mj.report.plots import (
     short_label,
 )
 from apf_mj.rotations import matrix_to_euler_zyx, quat_to_matrix
-from apf_mj.scenario import SCENARIO_DIR
 from apf_mj.sweep.results import ALL_OUTCOMES
 
-from ._folders import write_folder
+from ._folders import sphere_sweep_head, write_folder
 from ._gl import gl_or_skip
 
 REQUIRE = os.environ.get("APF_MJ_REQUIRE_BROWSER") == "1"
 
 # A small real sweep: six problems around the Table 2 sphere, kinematic, two variants; the
 # step budget makes some failures (one is rendered as a failure video).
-SWEEP = f"""
-name = "browser"
-base = "{SCENARIO_DIR / "paper_sphere.toml"}"
-episodes = 6
-seed = 3
-mode = "kinematic"
-oracle = false
-
-[start]
-q_low = ["-pi/1.7 - 0.2", "-pi/3 - 0.1", "pi/4 - 0.1", 0.4, 0.7, 0.0]
-q_high = ["-pi/1.7 + 0.2", "-pi/3 + 0.1", "pi/4 + 0.1", 0.6, 0.9, 0.3]
-
-[[obstacles]]
-index = 0
-between_low = 0.3
-between_high = 0.7
-offset = 0.05
-radius_low = 0.1
-radius_high = 0.25
-
+SWEEP = (
+    sphere_sweep_head("browser", 6, "oracle = false\n")
+    + """
 [planner]
 max_steps = 700
 
@@ -73,6 +55,7 @@ algorithm = "apf"
 algorithm = "apf"
 escape = false
 """
+)
 
 # The failure video, rendered in a subprocess (a GL context in the test process would not
 # survive the fork of tests/test_fuzz.py's cases; tests/_gl.py) by the project's writer.

@@ -17,31 +17,16 @@ from apf_mj.scenario import SCENARIO_DIR
 from apf_mj.sweep import ROW_KEY, TIMING_COLUMNS, load_sweep, problem, read_rows, run_sweep
 from apf_mj.sweep.results import scan
 
-from ._folders import write_folder
+from ._folders import sphere_sweep_head, write_folder
 
-SWEEP = f"""
-name = "t"
-base = "{SCENARIO_DIR / "paper_sphere.toml"}"
-episodes = 6
-seed = 3
-mode = "kinematic"
-
-[start]
-q_low = ["-pi/1.7 - 0.2", "-pi/3 - 0.1", "pi/4 - 0.1", 0.4, 0.7, 0.0]
-q_high = ["-pi/1.7 + 0.2", "-pi/3 + 0.1", "pi/4 + 0.1", 0.6, 0.9, 0.3]
-
-[[obstacles]]
-index = 0
-between_low = 0.3
-between_high = 0.7
-offset = 0.05
-radius_low = 0.1
-radius_high = 0.25
-
+SWEEP = (
+    sphere_sweep_head("t", 6)
+    + """
 [variants]
 escape = [true, false]
 max_steps = [250]
 """
+)
 
 
 @pytest.fixture

@@ -114,7 +114,7 @@ class GuidedAPFPlanner:
         self._n = self.robot.njoints
         self._direct = False  # following the path directly (the last stretch, or a stall)
         self._path_stale = False  # an obstacle moved since the path was planned
-        self.reset(np.zeros(self._n))
+        self._clear(np.zeros(self._n))  # (no query: the episode's reset(q0) asks, from q0)
 
     # -- the Planner interface ---------------------------------------------------------------
     @property
@@ -162,6 +162,14 @@ class GuidedAPFPlanner:
         self._stale = True
 
     def reset(self, q0) -> None:
+        """Start from q0; where the goal configuration nearest q0 is not valid, ask the oracle
+        for a path at once (the module docstring, 1)."""
+        self._clear(q0)
+        if self.settings.guided_max_queries > 0 and self._own_branch_blocked():
+            self._plan()
+
+    def _clear(self, q0) -> None:
+        """The planner at q0 with no path and no query made."""
         self.apf.reset(q0)
         self._history: deque = deque([self.apf.q.copy()], maxlen=HISTORY)
         self._path: np.ndarray | None = None
@@ -173,8 +181,6 @@ class GuidedAPFPlanner:
         self.guided = False
         self.last_answer: Feasibility | None = None
         self.trap_reason: str | None = None
-        if self.settings.guided_max_queries > 0 and self._own_branch_blocked():
-            self._plan()
 
     def step(self) -> StepInfo:
         self._advance()
