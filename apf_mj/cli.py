@@ -714,7 +714,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--address",
         help="Ray cluster address HOST:PORT (default: a local Ray); its nodes need the same "
-        "apf-mj installed, checked in every task (README: Sweeps on a cluster)",
+        "apf-mj installed, checked in every task (docs/sweeps.md, 'Sweeps on a cluster')",
     )
     s.add_argument(
         "--ray-ship-package",
@@ -873,7 +873,7 @@ def build_parser() -> argparse.ArgumentParser:
         "of a motion_bench_maker checkout; its package:// paths resolve against that "
         "checkout) and write its nominal scene as a scenario, DIR/NAME.toml, and a sweep "
         "whose problems are drawn as MotionBenchMaker draws them, DIR/NAME_sweep.toml "
-        '(README, "Benchmarks").',
+        '(docs/benchmarks.md, "MotionBenchMaker").',
     )
     s.add_argument("problem", metavar="PROBLEM_YAML", help="the problem spec")
     s.add_argument("--out", required=True, metavar="DIR", help="the folder to write")

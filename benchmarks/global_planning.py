@@ -1,4 +1,4 @@
-"""The ompl baseline in physics: the README's "Global planning (OMPL)" figures.
+"""The ompl baseline in physics: the figures of docs/benchmarks.md, "Global planning".
 
 1. Table 3 and Table 4 with ``algorithm = "ompl"``: outcome, contacts, clearance, tracking error
    and the servo lag *off* the planned path (the largest distance of a measured link point from

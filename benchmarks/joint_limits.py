@@ -1,4 +1,4 @@
-"""The joint-limit term and the iiwa's null-space term, measured: the README's figures in
+"""The joint-limit term and the iiwa's null-space term, measured: the figures of docs/planner.md in
 "Redundancy" and "Joint limits".
 
 1. Starts near a limit: each of the two iiwa scenarios with one joint 0.1 rad from a limit (every

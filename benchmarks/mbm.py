@@ -1,9 +1,9 @@
-"""The MotionBenchMaker table (README, "Benchmarks"): per imported set and variant, success over
-the feasible problems (95 % Wilson interval), episodes with any contact, path length and time to
-goal (medians over the reached episodes), planning time (the planner's summed step time per
-episode, median); per set, how many draws each accepted problem took, the ompl variant's query
-time (p50 / p98; its planning time: RRT-Connect, smoothing and timing) and the oracle's labelling
-time (its ladder of margins, 20, 10, 5 mm).
+"""The MotionBenchMaker table (docs/benchmarks.md, "MotionBenchMaker"): per imported set and
+variant, success over the feasible problems (95 % Wilson interval), episodes with any contact,
+path length and time to goal (medians over the reached episodes), planning time (the planner's
+summed step time per episode, median); per set, how many draws each accepted problem took, the
+ompl variant's query time (p50 / p98; its planning time: RRT-Connect, smoothing and timing) and
+the oracle's labelling time (its ladder of margins, 20, 10, 5 mm).
 
 Run the shipped sweeps first (each into its own folder), then this:
 

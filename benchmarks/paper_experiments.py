@@ -1,4 +1,4 @@
-"""Reproduce the paper's experiments and print the README's tables (Markdown).
+"""Reproduce the paper's experiments and print their tables (Markdown; docs/benchmarks.md).
 
 1. Table 2 (sphere) and Table 3 (gantry): one physics episode each.
 2. Table 4: the seven start configurations, escape off and on, with our default settings and

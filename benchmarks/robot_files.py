@@ -1,4 +1,4 @@
-"""Arms read from their own files (README, "Arms from their own files"): what loading costs,
+"""Arms read from their own files (docs/robots.md, "Arms from their own files"): what loading costs,
 what the planner's step costs on them against mink's, and how their capsules fit.
 
 For each packaged arm (the Panda from example-robot-data's URDF, the Jaco from dm_control's

@@ -6,7 +6,7 @@ Here the arm is ideal (the measured joints are the last target); on a real arm r
 its driver and send ``q_target`` to its position interface. The step is per call: at 500 Hz use
 ``step_size = 0.0025`` rad for the 1.25 rad/s that 0.01 rad gives at 125 Hz. It prints the
 calls that missed their deadline and what a call cost (paced by sleeping, a call costs about
-twice what it does back to back: the core wakes cold; README, "A servo API").
+twice what it does back to back: the core wakes cold; docs/moving.md, "A servo API").
 
     .venv/bin/python examples/servo_loop.py [--seconds 5] [--rate 500]
 """

@@ -107,7 +107,7 @@ def test_episodes_that_start_near_a_limit_stay_in_range_and_reach(joint, side):
     """Physics episodes of the Table 2 task whose start has a wrist joint 0.1 rad from a limit of
     its +-2 pi range: no measured joint leaves its range, the arm keeps off the limit, and the goal
     is reached. With the clamp alone (k_joint_limit = 0) two of these starts ride the limit
-    until the step budget runs out (measured in kinematic mode: README, "Joint limits")."""
+    until the step budget runs out (measured in kinematic mode: docs/planner.md, "Joint limits")."""
     sc0 = load_scenario("paper_sphere")
     start = np.array(sc0.start_configurations()[0])
     lo, hi = np.array(UR5.joint_ranges).T

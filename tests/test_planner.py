@@ -86,7 +86,8 @@ def test_planner_step_is_bounded_by_c_and_respects_joint_ranges(gantry_scene):
         ("paper_sphere", {}),
         ("paper_gantry", {}),
         # Eq. (20) literally pushes toward -x, -y everywhere in the bore (about 2 k_rep on the
-        # axis): it reaches the Table 3 goal only with a weak gain (README, "Field variants").
+        # axis): it reaches the Table 3 goal only with a weak gain (docs/planner.md, "Field
+        # variants").
         ("paper_gantry", {"planner.gantry_field": "literal", "planner.k_rep": 0.0002}),
     ],
 )

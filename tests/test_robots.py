@@ -122,7 +122,7 @@ def test_a_robot_with_mismatched_data_is_refused():
 
 
 def test_published_numbers():
-    """The DH tables, masses and speed limits of README "Robots"."""
+    """The DH tables, masses and speed limits of docs/robots.md, "Robots"."""
     assert UR3.dh.d == (0.1519, 0.0, 0.0, 0.11235, 0.08535, 0.0819)
     assert UR3.dh.a == (0.0, 0.0, -0.24365, -0.21325, 0.0, 0.0)
     assert UR10.dh.d == (0.1273, 0.0, 0.0, 0.163941, 0.1157, 0.0922)

@@ -520,7 +520,8 @@ def import_problem(
         f"# Imported by `apf-mj mbm` from MotionBenchMaker's {Path(path).name} (Chamzas et al.,\n"
         "# IEEE RA-L 2022; github.com/KavrakiLab/motion_bench_maker, configs/problems and the\n"
         f"# scene, query and variation files it names: {named}).\n"
-        '# README, "Benchmarks": how each field maps and what differs from the published sets.\n'
+        '# docs/benchmarks.md, "MotionBenchMaker": how each field maps and what differs from\n'
+        "# the published sets.\n"
     )
     files = []
     for name, doc in (

@@ -1,6 +1,6 @@
 """Scenario files: TOML, read with the standard library, validated into a frozen
 :class:`~apf_mj.scenario.Scenario` (see :mod:`apf_mj.scenario` for what a scenario holds and
-``README.md`` ("Scenario files") for every key).
+:ref:`scenario-files` for every key).
 
 The tables are declared (:mod:`.tables`): :data:`TOP`, :data:`TOOL`, :data:`START`,
 :data:`GOAL`, :data:`GOAL_PATH`; ``[planner]`` and ``[simulation]`` are their dataclasses'

@@ -1,4 +1,4 @@
-"""Sweep files (TOML, README "Sweeps"): what varies around a base scenario, read and checked
+"""Sweep files (TOML, :ref:`sweeps`): what varies around a base scenario, read and checked
 into a frozen :class:`~apf_mj.sweep.file.Sweep`.
 
 The tables are declared (:mod:`.tables`): :data:`TOP` (the top-level keys), :data:`START` and

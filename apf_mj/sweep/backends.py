@@ -479,7 +479,8 @@ def _mismatch(answer: dict, mine: dict, ship_package: bool) -> ApfMjError:
     """The error that stops a sweep whose Ray worker runs other code than the driver."""
     hint = (
         f"install the same apf-mj ({mine['apf_mj']}, the same build) and libraries on every "
-        "node as on this driver (pip install the same wheel; README: Sweeps on a cluster), or "
+        "node as on this driver (pip install the same wheel; docs/sweeps.md, 'Sweeps on a "
+        "cluster'), or "
         "pass --ray-ship-package to send this driver's apf_mj package with the tasks"
     )
     if ship_package:
