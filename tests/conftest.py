@@ -19,6 +19,19 @@ def _route_mujoco_warnings() -> None:
 
 _route_mujoco_warnings()
 
+
+# A cold numba cache (a fresh machine, CI) makes the first CLI command of a process that compiles
+# a kernel print apf_mj.kernels.COMPILE_NOTE on stderr, once. In the suite's own processes that
+# line would land in whichever test compiles first; the tests of the note itself
+# (tests/test_guidance.py) set this back, and subprocesses filter it (without_compile_note).
+def _note_already_printed() -> None:
+    from apf_mj import kernels
+
+    kernels._NOTE["printed"] = True
+
+
+_note_already_printed()
+
 PI = np.pi
 TABLE2_START = (-PI / 1.7, -PI / 3, PI / 4, PI / 6, PI / 4, PI / 20)
 TABLE2_GOAL = (-PI / 0.9, -PI / 6, PI / 4, PI / 3, -PI / 4, PI / 20)
@@ -46,3 +59,11 @@ FIRST = ("tests/test_results_memory.py::test_a_million_row_folder_in_bounded_mem
 
 def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: item.nodeid not in FIRST)  # a stable sort: the rest keep order
+
+
+def without_compile_note(err: str) -> str:
+    """``err`` without the one line a cold numba cache prints (apf_mj.kernels.COMPILE_NOTE):
+    on a fresh machine (CI) whichever test compiles the kernels first in its process sees it."""
+    from apf_mj.kernels import COMPILE_NOTE
+
+    return "".join(line for line in err.splitlines(keepends=True) if line.strip() != COMPILE_NOTE)

@@ -21,6 +21,7 @@ from apf_mj.scenario import load_scenario
 
 from ._folders import write_folder
 from ._gl import gl_or_skip
+from .conftest import without_compile_note
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -107,7 +108,7 @@ def test_set_python_false_runs(capsys):
         + ["--set", "planner.escape=False", "--set", "planner.max_steps=5"]
     )
     captured = capsys.readouterr()
-    assert code == 1 and captured.err == ""  # the step budget, not bad input
+    assert code == 1 and without_compile_note(captured.err) == ""  # the step budget, not bad input
     assert json.loads(captured.out.splitlines()[0])["steps"] == 5
 
 

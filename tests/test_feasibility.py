@@ -22,6 +22,8 @@ from apf_mj.scenario import load_scenario
 from apf_mj.scene import build_scene
 from apf_mj.settings import PlannerSettings
 
+from .conftest import without_compile_note
+
 
 def _needs_plan():
     pytest.importorskip("ompl")
@@ -268,7 +270,7 @@ def test_the_feasible_command_prints_json_and_no_leaks():
         text=True,
     )
     assert out.returncode == 0, out.stderr
-    assert "leaked" not in out.stderr and out.stderr == ""
+    assert "leaked" not in out.stderr and without_compile_note(out.stderr) == ""
     lines = out.stdout.strip().splitlines()
     assert len(lines) == 1
     d = json.loads(lines[0])

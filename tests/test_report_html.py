@@ -288,6 +288,31 @@ def test_a_fixed_range_is_no_panel():
     assert [label for label, _ in v.values()] == ["obstacle0_radius [m]"]
 
 
+def test_a_large_folder_keeps_every_stride_th_row(monkeypatch):
+    """Beyond ROW_LIMIT rows the values keep every stride-th row (memory stays bounded), and
+    ``take`` picks those rows among the kept ones, so the figure pairs each value with its
+    row's variant and outcome."""
+    from apf_mj.report import parameters
+
+    monkeypatch.setattr(parameters, "ROW_LIMIT", 8)
+    doc = {"obstacles": [{"index": 0, "radius_low": 0.1, "radius_high": 0.3}]}
+    header = ["episode", "obstacle0_radius"]
+    v = SweptValues({"definition": {"sweep": doc}})
+    collect = v.collector(header)
+    n = 100
+    for i in range(n):
+        collect([str(i), str(i)])  # the value is the row's number
+    assert v.stride == 16  # 100 rows -> 7 kept at stride 16 (<= 8)
+    kept = np.ones(n, dtype=bool)
+    kept[::3] = False  # the index drops some rows (a resumed folder's duplicates)
+    v.keep(kept)
+    [(_, values)] = v.values()
+    rows = np.flatnonzero(kept)  # the table's rows: the kept ones, in order
+    assert v.take is not None and len(v.take) == len(rows)
+    assert np.array_equal(values, rows[v.take].astype(np.float32))
+    assert np.all(rows[v.take] % 16 == 0)
+
+
 # --------------------------------------------------------------------------------------------
 # Legibility: one palette, integer counts, short labels, the legend beside the curves
 def test_one_colour_per_outcome_reached_green_collision_red():

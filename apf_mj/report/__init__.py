@@ -141,7 +141,8 @@ def _figures(summary: dict, table: Table, swept: SweptValues, out: Path, meta: d
     if not have_matplotlib():
         return [], "matplotlib is not installed (`pip install 'apf-mj[plot]'`)"
     try:
-        paths = sweep_plots(summary, table, out, str(meta.get("name") or ""), swept.values())
+        name = str(meta.get("name") or "")
+        paths = sweep_plots(summary, table, out, name, swept.values(), swept.take)
     except OSError as exc:
         raise ApfMjError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
     return [p.name for p in paths], ""

@@ -34,6 +34,10 @@ __all__ = ["MAX_PARAMETERS", "Swept", "SweptValues", "euler_zyx_of_quats", "swep
 
 #: At most this many swept parameters get a panel of the report's figure.
 MAX_PARAMETERS = 24
+#: Rows whose values the figure keeps at most: beyond, every other row of those kept is let go
+#: (the stride doubles), so a folder of any size costs at most this many values per column
+#: (float32: 1 MB each), and the figure is drawn from every stride-th row.
+ROW_LIMIT = 1 << 18
 _ANGLES = ("yaw", "pitch", "roll")
 _UNITS = {"speed": "m/s", "delay": "s"}
 
@@ -162,23 +166,40 @@ class SweptValues:
         self.parameters: list[Swept] = []
         self._arrays: dict[str, array] = {}
         self._kept: dict[str, np.ndarray] = {}
+        self.stride = 1  # the values are those of the rows i with i % stride == 0
+        self.take: np.ndarray | None = None  # those rows among the kept ones (None: all)
 
     def collector(self, header: list[str]):
         self.parameters = swept_parameters(self._doc or {}, header)[: 2 * MAX_PARAMETERS]
         wanted = list(dict.fromkeys(c for s in self.parameters for c in s.columns))
         self._arrays = {c: array("f") for c in wanted}
-        at = [(self._arrays[c], header.index(c)) for c in wanted]
+        at = [(c, header.index(c)) for c in wanted]
+        seen = [0]
 
         def collect(cells: list[str]) -> None:
-            for a, i in at:
-                a.append(_cell(cells[i]))
+            row, seen[0] = seen[0], seen[0] + 1
+            if row % self.stride:
+                return
+            for c, i in at:
+                self._arrays[c].append(_cell(cells[i]))
+            if wanted and len(self._arrays[wanted[0]]) > ROW_LIMIT:
+                self._decimate()
 
         return collect
+
+    def _decimate(self) -> None:
+        """Let every other collected row go (rows 0, 2 stride, 4 stride, ... stay)."""
+        for c, a in self._arrays.items():
+            self._arrays[c] = a[::2]
+        self.stride *= 2
 
     def keep(self, mask: np.ndarray) -> None:
         """Keep the rows where ``mask`` is true (:attr:`~apf_mj.sweep.results.Index.kept`),
         one column at a time (float32: the collected buffers are let go as they are copied)."""
         mask = np.asarray(mask, dtype=bool)
+        if self.stride > 1:  # the collected rows among all, then among the kept ones
+            self.take = np.flatnonzero(mask) % self.stride == 0
+            mask = mask[:: self.stride]
         for c in list(self._arrays):
             a = self._arrays.pop(c)
             v = np.frombuffer(a, np.float32) if len(a) else np.zeros(0, np.float32)

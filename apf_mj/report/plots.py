@@ -230,10 +230,12 @@ def sweep_plots(
     out: Path,
     name: str = "",
     parameters: list[tuple[str, np.ndarray]] | tuple = (),
+    take: np.ndarray | None = None,
 ) -> list[Path]:
     """The figures of :data:`FIGURES` in ``out``: ``success_by_variant.png``, ``outcomes.png``,
     ``clearance_histogram.png`` and, given swept ``parameters`` ((label, a value per row of
-    ``rows``), :class:`~.parameters.SweptValues`), ``success_by_parameter.png``. Titled
+    ``rows``, or of the rows ``take`` selects: :class:`~.parameters.SweptValues`),
+    ``success_by_parameter.png``. Titled
     (``name``: the sweep's), the counts written on the bars, the clearance histograms on the
     same bins for every variant (a dot per episode when every variant has fewer than
     :data:`SMALL_N`). Nothing ([]) without matplotlib."""
@@ -252,7 +254,7 @@ def sweep_plots(
         _clearance_figure(plt, rows, labels, where, out),
     ]
     if parameters:
-        paths.append(_parameter_figure(plt, rows, labels, list(parameters), where, out))
+        paths.append(_parameter_figure(plt, rows, labels, list(parameters), where, out, take))
     return paths
 
 
@@ -426,14 +428,22 @@ def _bins(v: np.ndarray, per_variant: int) -> tuple[np.ndarray, np.ndarray]:
     return edges, (edges[:-1] + edges[1:]) / 2
 
 
-def _parameter_panel(ax, rows: Table, labels: list[str], v: np.ndarray, per_variant: int):
+def _sampled(rows: Table, take: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(group, valid, reached) of the rows (those ``take`` selects: a large folder's sample)."""
+    group = rows.columns()["group"]
+    valid, reached = ~rows.outcome_is(*INVALID), rows.outcome_is("reached")
+    if take is None:
+        return group, valid, reached
+    return group[take], valid[take], reached[take]
+
+
+def _parameter_panel(ax, rows: Table, labels: list[str], v: np.ndarray, per_variant: int, take):
     """Success rate [%] against one parameter, a line per variant, over the valid rows."""
-    c = rows.columns()
-    valid = ~rows.outcome_is(*INVALID) & np.isfinite(v)
-    reached = rows.outcome_is("reached")
+    group, valid, reached = _sampled(rows, take)
+    valid = valid & np.isfinite(v)
     edges, x = _bins(v[valid], per_variant)
     for i, label in enumerate(labels):
-        m = valid & (c["group"] == rows.labels.index(label))
+        m = valid & (group == rows.labels.index(label))
         if per_variant < SMALL_N:  # few rows: each one a tick at 100 % (reached) or 0 %
             y = np.where(reached[m], 100.0, 0.0) + np.where(reached[m], -1.5, 1.5) * (i + 1)
             ax.scatter(v[m], y, marker="|", s=40, lw=1.0, alpha=0.7, color=_variant_color(i))
@@ -463,6 +473,7 @@ def _parameter_figure(
     parameters: list[tuple[str, np.ndarray]],
     where: str,
     out: Path,
+    take: np.ndarray | None = None,
 ) -> Path:
     """A panel per swept parameter: success against its bins, a line per variant."""
     ncols = min(3, len(parameters))
@@ -476,17 +487,16 @@ def _parameter_figure(
         dpi=110,
         layout="constrained",
     )
-    c = rows.columns()
-    valid = ~rows.outcome_is(*INVALID)
+    group, valid, _ = _sampled(rows, take)
     per_variant = min(
-        (int((valid & (c["group"] == rows.labels.index(v))).sum()) for v in labels), default=0
+        (int((valid & (group == rows.labels.index(v))).sum()) for v in labels), default=0
     )
     for k, ax in enumerate(axes.flat):
         if k >= len(parameters):
             ax.set_axis_off()
             continue
         name, values = parameters[k]
-        _parameter_panel(ax, rows, labels, values, per_variant)
+        _parameter_panel(ax, rows, labels, values, per_variant, take)
         ax.set_xlabel(name, fontsize=8)
         if k % ncols == 0:
             ax.set_ylabel("success [%]", fontsize=8)
