@@ -36,8 +36,8 @@ __all__ = ["MAX_PARAMETERS", "Swept", "SweptValues", "euler_zyx_of_quats", "swep
 MAX_PARAMETERS = 24
 #: Rows whose values the figure keeps at most: beyond, every other row of those kept is let go
 #: (the stride doubles), so a folder of any size costs at most this many values per column
-#: (float32: 1 MB each), and the figure is drawn from every stride-th row.
-ROW_LIMIT = 1 << 18
+#: (float32: 128 kB each), and the figure is drawn from every stride-th row.
+ROW_LIMIT = 1 << 15
 _ANGLES = ("yaw", "pitch", "roll")
 _UNITS = {"speed": "m/s", "delay": "s"}
 
