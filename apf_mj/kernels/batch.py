@@ -5,7 +5,7 @@ single kernel's own (it is called per row), so the numbers are the same to the b
 from __future__ import annotations
 
 from . import njit
-from .clearance import observe, sampled_clearance
+from .clearance import observe
 from .geometry import capsule_distance
 from .step import apf_step
 
@@ -14,16 +14,7 @@ __all__ = [
     "capsule_distance_rows",
     "exact_rows",
     "observe_rows",
-    "sampled_clearance_rows",
 ]
-
-
-@njit
-def sampled_clearance_rows(joints, capsules, samples, fields, qs, out):
-    """:func:`~apf_mj.kernels.clearance.sampled_clearance` at each row of qs (N, n) into out
-    (N, ncap, nf), one robot and one set of fields for all rows."""
-    for r in range(qs.shape[0]):
-        sampled_clearance(joints, capsules, samples, fields, qs[r], out[r])
 
 
 @njit

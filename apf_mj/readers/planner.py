@@ -3,9 +3,9 @@
 Each is declared from its dataclass (:class:`~apf_mj.settings.PlannerSettings`,
 :class:`~apf_mj.settings.SimulationSettings`): one :class:`~.tables.Key` per field, its type the
 default's (a TOML integer stands for a float), and ``algorithm`` one of the planner registry's
-names (:data:`apf_mj.planners.registry.ALGORITHMS`: checked here, where files are read, so that
-the settings do not import the planners). The bounds are the dataclasses' own, whose messages
-the errors keep.
+names (:data:`apf_mj.planners.registry.PLANNERS`, the live registry: checked here, where files
+are read, so that the settings do not import the planners). The bounds are the dataclasses'
+own, whose messages the errors keep.
 
 Settings specific to one planner may be written in their own sub-table, without their prefix:
 ``[planner.mink]`` (the ``mink_*`` settings), ``[planner.ompl]`` (``ompl_*``),
