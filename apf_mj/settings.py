@@ -114,7 +114,8 @@ PLANNER_BOUNDS: dict[str, tuple[float, float, bool]] = {
     "guided_max_queries": (0, 1000, False),
 }
 #: [s] of OMPL search an apf-guided episode may spend at most: ompl_budget * guided_max_queries
-#: (each query searches up to ompl_budget). As long as the longest episode's simulated time
+#: (each query searches up to ompl_budget per rung, more after a timeout, the budgets granted
+#: summing to at most this product: apf_mj/planners/guided.py). As long as the longest episode's simulated time
 #: (MAX_SIM_TIME); the bounds alone allowed 600 s * 1000 queries, a week.
 MAX_SEARCH_TIME = 3600.0
 #: (low, high, low_excluded) of each field of SimulationSettings [s].

@@ -123,3 +123,45 @@ def test_building_the_planner_asks_nothing_its_reset_asks_from_the_start(monkeyp
     q0 = sc.start_configurations()[0]
     planner.reset(q0)
     assert len(asked) == 1 and np.array_equal(asked[0], q0)
+
+
+def test_the_budget_doubles_after_a_timeout_within_the_episodes_search_bound(monkeypatch):
+    """Each query that timed out at some rung ("unknown") doubles the next one's budget, up to
+    BUDGET_GROWTH times ompl_budget; the budgets granted sum to at most ompl_budget *
+    guided_max_queries, after which the planner asks no more (it escapes as the paper does)."""
+    import apf_mj.planners.guided as guided
+    from apf_mj.global_planning.oracle import Feasibility, Ladder
+
+    budgets, seeds = [], []
+
+    def timed_out(robot, goal, obstacles, q, *, budget, seed, **_):
+        budgets.append(budget)
+        seeds.append(seed)
+        a = Feasibility("unknown", "no path within the budget", None, 1.0, 8, 8, 0.02, seed,
+                        budget, 10)  # fmt: skip
+        return Ladder(a, None, {0.02: a})
+
+    monkeypatch.setattr(guided, "solve_ladder", timed_out)
+    sc = load_scenario(
+        "paper_table4",
+        {"planner.algorithm": "apf-guided", "planner.ompl_budget": 2.0,
+         "planner.guided_max_queries": 6},
+    )  # fmt: skip
+    p = make_planner(Problem.from_scenario(sc, build_scene(sc)))
+    assert isinstance(p, GuidedAPFPlanner)
+    p.reset(sc.start_configurations()[6])  # trapped: the Section 3 test asks, again and again
+    for _ in range(sc.planner.max_steps):
+        if p.step().trapped:
+            break
+    # 2, 4, then 8 (the cap, 4x) cut to what is left of 2 * 6 = 12 s: 6; then nothing more
+    assert budgets == [2.0, 4.0, 6.0], budgets
+    assert seeds == [sc.planner.ompl_seed + k for k in range(3)]
+    assert p.global_queries == 3 and p.search_granted == pytest.approx(12.0)
+    assert guided.BUDGET_GROWTH == 4.0
+
+    budgets.clear()
+    p.reset(sc.start_configurations()[6])  # a new episode: the growth and the pool start again
+    p.step()
+    while not budgets and not p.step().trapped:
+        pass
+    assert budgets[:1] == [2.0]

@@ -29,8 +29,16 @@ and timing: :mod:`apf_mj.kernels.step`) and adds a global view:
    straight segment to the current waypoint keeps 5 mm; else the oracle is asked again. Once an
    obstacle or the goal moves the path is stale: the field follows its waypoints instead.
 4. **The escape force** (Section 3) stays: a local minimum for which the oracle finds no path
-   (``infeasible`` or ``unknown`` within ``ompl_budget``), or one past the query limit, gets the
+   (``infeasible`` or ``unknown`` within its budget), or one past the query limit, gets the
    paper's perpendicular escape as before.
+5. **The search budget grows after a timeout.** A query searches up to ``ompl_budget`` [s] per
+   rung of the ladder. When RRT-Connect ran out of time at any rung (the answer ``unknown``: no
+   path and no proof there is none), the next query's budget doubles, up to
+   :data:`BUDGET_GROWTH` times ``ompl_budget``; the budgets an episode grants sum to at most
+   ``ompl_budget * guided_max_queries`` (the bound of :data:`apf_mj.settings.MAX_SEARCH_TIME`),
+   so a growing budget leaves fewer queries. A choice of ours (the paper has no global layer):
+   on MotionBenchMaker's bookshelf the labelling query found a path within its 3 s where the
+   episode's later queries, from a trapped configuration deeper in the shelf, kept timing out.
 
 Each query is seeded ``ompl_seed + k`` (k = the query's number in the episode), so episodes are
 the same on every run and worker count, as long as each query finishes within its budget.
@@ -58,8 +66,10 @@ from .compiled import FastAPFPlanner
 from .factories import apf
 from .problem import Problem
 
-__all__ = ["GuidedAPFPlanner", "waypoints"]
+__all__ = ["BUDGET_GROWTH", "GuidedAPFPlanner", "waypoints"]
 
+#: The most an ``unknown`` answer multiplies the next query's budget by (doubling each time).
+BUDGET_GROWTH = 4.0
 HISTORY = 2000  # planner steps remembered for the way back into the margin (16 s at 125 Hz)
 #: Most waypoints of one path (1e6 rows of 7 joints: 56 MB): a longer path at the given spacing
 #: is cut more coarsely, evenly (settings.py bounds the spacing at >= 1 mrad, see there).
@@ -178,6 +188,8 @@ class GuidedAPFPlanner:
         self._path_stale = False
         self.apf.set_subgoal(None)
         self.global_queries = 0
+        self.search_granted = 0.0  # [s] of search budget the queries so far were given
+        self._growth = 1.0  # the next query's budget / ompl_budget (doubles after "unknown")
         self.guided = False
         self.last_answer: Feasibility | None = None
         self.trap_reason: str | None = None
@@ -194,7 +206,7 @@ class GuidedAPFPlanner:
             # by the oracle, is followed directly from here
             self.apf.cancel_escape()
             info.escaping = info.escape_started = info.trapped = False
-        elif info.local_minimum and self.global_queries < self.settings.guided_max_queries:
+        elif info.local_minimum and self._can_query():
             if self._plan():  # a path: follow it instead of escaping
                 self.apf.cancel_escape()
                 info.escaping = info.escape_started = info.trapped = False
@@ -297,24 +309,39 @@ class GuidedAPFPlanner:
             self.checker = self._checkers[margin]
         return self._checkers[margin]
 
+    def _can_query(self) -> bool:
+        """Whether the episode may ask once more: fewer than ``guided_max_queries`` queries,
+        and search budget left of ``ompl_budget * guided_max_queries`` (the module docstring,
+        5)."""
+        s = self.settings
+        pool = s.ompl_budget * s.guided_max_queries
+        left = self.search_granted < pool or s.ompl_budget == 0.0
+        return self.global_queries < s.guided_max_queries and left
+
     def _query(self, q) -> Feasibility:
         """One global query (it counts once): the oracle down the clearance ladder from
         ``ompl_margin`` (2 cm) to 5 mm, with the goal zone of ``ompl_goal_margin`` and
-        ``ompl_goal_radius``; the first path found is the answer."""
+        ``ompl_goal_radius``; the first path found is the answer. Its budget per rung is
+        ``ompl_budget`` times the growth (the module docstring, 5), at most what is left."""
         s = self.settings
         self.global_queries += 1
+        pool = s.ompl_budget * s.guided_max_queries
+        budget = min(s.ompl_budget * self._growth, max(0.0, pool - self.search_granted))
+        self.search_granted += budget
         ladder = solve_ladder(
             self.robot,
             self.goal,
             self.obstacles,
             q,
-            budget=s.ompl_budget,
+            budget=budget,
             seed=s.ompl_seed + self.global_queries - 1,
             checkers=self._checker,
             ladder=self._rungs(),
             goal_margin=s.ompl_goal_margin,
             goal_radius=s.ompl_goal_radius,
         )
+        if any(a.answer == "unknown" for a in ladder.answers.values()):
+            self._growth = min(BUDGET_GROWTH, 2.0 * self._growth)
         self.last_answer = answer = ladder.answer
         return answer
 
@@ -331,7 +358,7 @@ class GuidedAPFPlanner:
         if (
             not answer.feasible
             and answer.reason.startswith(START_IN_COLLISION)
-            and self.global_queries < s.guided_max_queries
+            and self._can_query()
         ):
             history = list(self._history)
             lowest = self._checker(min(self._rungs()))  # a start the query accepts
