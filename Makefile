@@ -4,7 +4,8 @@
 #   make test-fast   the same set-up, then the fast tier only (no `slow` system tests)
 #   make docs        the documentation (Sphinx, furo), warnings as errors: docs/_build/html
 #   make docs-figures   the docs' tables from docs/data/ (MEASURE=1: measure them again;
-#                    RESULTS="DIR ..." stores sweep results folders' summaries first)
+#                    RESULTS="DIR ..." stores sweep results folders' summaries first;
+#                    SCRIPTS="NAME ..." runs benchmark scripts; SUITE=1 stores make test's)
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -29,11 +30,13 @@ demo: $(STAMP)
 # ("ray": one two-node cluster for tests/test_ray_cluster.py, never two Ray instances at once)
 # run one after another; tests/conftest.py collects the million-row folder (the longest test)
 # first, so that it starts at once beside the rest. All three steps run; the target fails if
-# any does.
+# any does. Each tier's JUnit report goes to build/ (`python docs/figures.py --suite
+# build/junit-*.xml` stores their counts and times for docs/development.md).
 test: $(STAMP)
+	mkdir -p build
 	$(BIN)/mypy; rc=$$?; \
-	$(PYTEST) -m "not slow" -n $(WORKERS) || rc=1; \
-	$(PYTEST) -m slow -n $(WORKERS) --dist loadgroup || rc=1; \
+	$(PYTEST) -m "not slow" -n $(WORKERS) --junitxml=build/junit-fast.xml || rc=1; \
+	$(PYTEST) -m slow -n $(WORKERS) --dist loadgroup --junitxml=build/junit-slow.xml || rc=1; \
 	exit $$rc
 
 test-fast: $(STAMP)
@@ -55,8 +58,12 @@ docs: $(STAMP)
 # The docs' figures. Without options: the tables again from docs/data/*.json. MEASURE=1 runs
 # apf-mj bench --json and benchmarks/paper_experiments.py again and renders the picture
 # (a few minutes; GL needed); RESULTS="results/g results/robots" stores those results folders'
-# summaries (docs/data/sweeps/). Commit docs/data/ and docs/_static/ afterwards.
-DOCS_FIGURES_ARGS := $(if $(MEASURE),--measure --picture) $(if $(RESULTS),--results $(RESULTS))
+# summaries (docs/data/sweeps/); SCRIPTS="servo joint_limits" runs those benchmark scripts
+# (docs/figures.py's SCRIPTS, each with its default arguments; docs/data/scripts/); SUITE=1
+# stores the last `make test`'s JUnit reports (docs/data/suite.json). Commit docs/data/ and
+# docs/_static/ afterwards.
+DOCS_FIGURES_ARGS := $(if $(MEASURE),--measure --picture) $(if $(RESULTS),--results $(RESULTS)) \
+	$(foreach s,$(SCRIPTS),--script $(s)) $(if $(SUITE),--suite build/junit-fast.xml build/junit-slow.xml)
 docs-figures: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python docs/figures.py $(DOCS_FIGURES_ARGS)
 

@@ -28,8 +28,12 @@ def main() -> None:
     sc = load_scenario("paper_gantry")
     scene = build_scene(sc)
     result, traj = run_episode(sc, scene=scene, record=True)
-    print(f"{args.width}x{args.height}, paper_gantry episode ({result.sim_time:.1f} s simulated)")
-    print(f"{'preset':<9}{'frames':>7}{'render only [fps]':>19}{'render + h264 [fps]':>21}")
+    print(
+        f"{args.width}x{args.height}, the paper_gantry episode ({result.sim_time:.1f} s simulated)"
+    )
+    print()
+    print("| preset | frames | render only [fps] | render + H.264 [fps] |")
+    print("|---|---|---|---|")
     for preset in ("fast", "quality"):
         s = VideoSettings(width=args.width, height=args.height, preset=preset)
         t0 = time.perf_counter()
@@ -37,7 +41,7 @@ def main() -> None:
         render_fps = n / (time.perf_counter() - t0)
         with tempfile.TemporaryDirectory() as tmp:
             stats = write_video(Path(tmp) / "b.mp4", scene, traj, s, result=result, progress=False)
-        print(f"{preset:<9}{n:>7}{render_fps:>19.1f}{stats.fps:>21.1f}")
+        print(f"| {preset} | {n} | {render_fps:.1f} | {stats.fps:.1f} |")
 
 
 if __name__ == "__main__":

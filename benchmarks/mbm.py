@@ -35,6 +35,10 @@ def _f(r: dict, key: str) -> float:
         return float("nan")
 
 
+def _num(x: float, digits: int) -> str:
+    return "-" if x != x else f"{x:.{digits}f}"  # (NaN: no episode to take it over)
+
+
 def summarize(folder: Path) -> tuple[list[str], str]:
     rows = _rows(folder)
     lines = []
@@ -63,11 +67,11 @@ def summarize(folder: Path) -> tuple[list[str], str]:
                 if _f(r, "steps") > 0
             ]
         )
-        rate = 100 * len(ok) / len(feas) if feas else float("nan")
+        rate = f"{100 * len(ok) / len(feas):.1f} %" if feas else "-"
         lines.append(
             f"| {folder.name} | {label.removeprefix('algorithm=')} | {len(mine)} | {len(feas)} | "
-            f"{rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] | {contact} | {path:.2f} | "
-            f"{ttg:.2f} | {plan:.3f} |"
+            f"{rate} [{100 * lo:.1f}, {100 * hi:.1f}] | {contact} | {_num(path, 2)} | "
+            f"{_num(ttg, 2)} | {_num(plan, 3)} |"
         )
     ompl = np.array(
         [
@@ -81,8 +85,10 @@ def summarize(folder: Path) -> tuple[list[str], str]:
     q50, q98 = (
         np.percentile(feasible_ms, p) if feasible_ms.size else float("nan") for p in (50, 98)
     )
+    labels = [r["feasible"] or "unlabelled" for r in problems.values()]
+    counts = ", ".join(f"{labels.count(k)} {k}" for k in sorted(set(labels)))
     note = (
-        f"{folder.name}: {len(problems)} problems from {int(draws.sum())} draws "
+        f"- {folder.name}: {len(problems)} problems ({counts}) from {int(draws.sum())} draws "
         f"({accepted:.0f} % of draws valid); the ompl variant's planning p50 {o50:.0f} ms, "
         f"p98 {o98:.0f} ms; the oracle's labelling (its ladder of margins) p50 {q50:.0f} ms, "
         f"p98 {q98:.0f} ms"

@@ -40,6 +40,7 @@ import json
 import os
 import platform
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -54,8 +55,53 @@ PICTURE = DOCS / "_static" / "paper_gantry.png"
 BENCH_JSON = DATA / "bench.json"
 PAPER_JSON = DATA / "paper_experiments.json"
 ENGINE_JSON = DATA / "engine.json"
+SCRIPTS_DIR = DATA / "scripts"
+SUITE_JSON = DATA / "suite.json"
 #: ``apf-mj bench``'s options for ``--measure`` (its defaults; ``--bench-args`` changes them).
 BENCH_ARGS = ("--repeats", "3", "--sweep-episodes", "20")
+#: The shipped MotionBenchMaker sets (scenarios/mbm_SET_sweep.toml), in the tables' order.
+MBM_SETS = (
+    "box_ur5",
+    "bookshelf_small_ur5",
+    "table_pick_ur5",
+    "box_panda",
+    "bookshelf_small_panda",
+)
+#: The scripts whose printed tables the pages include (``--script NAME [ARGS ...]`` runs one and
+#: stores what it printed in docs/data/scripts/NAME.json; the page includes
+#: docs/_generated/script_NAME.md): NAME -> (the script, from the repository root; "markdown"
+#: when it prints Markdown tables, "text" when its output is shown as printed; its arguments
+#: when ``--script NAME`` gives none).
+SCRIPTS: dict[str, tuple[str, str, tuple[str, ...]]] = {
+    "mbm": ("benchmarks/mbm.py", "markdown", tuple(f"results/mbm/{s}" for s in MBM_SETS)),
+    "servo": ("benchmarks/servo.py", "markdown", ()),
+    "servo_loop_500hz": ("examples/servo_loop.py", "text", ("--rate", "500")),
+    "servo_loop_1khz": ("examples/servo_loop.py", "text", ("--rate", "1000")),
+    "joint_limits": ("benchmarks/joint_limits.py", "markdown", ()),
+    "bench_render": ("benchmarks/bench_render.py", "markdown", ()),
+    "moving_scenarios": ("benchmarks/moving_scenarios.py", "markdown", ()),
+    "global_planning": ("benchmarks/global_planning.py", "markdown", ()),
+    "oracle_agreement": ("benchmarks/oracle_agreement.py", "text", ("results/near_2002",)),
+    "mbm_seed2": (
+        "benchmarks/mbm.py",
+        "markdown",
+        tuple(f"results/mbm_seed2/{s}" for s in MBM_SETS),
+    ),
+}
+#: The stored sweeps the pages include one by one (docs/_generated/sweep_NAME.md): a note
+#: saying how to measure one until its summary is stored.
+PAGE_SWEEPS: dict[str, str] = {
+    "self_influence": "apf-mj sweep benchmarks/self_influence.toml --out results/self_influence",
+    "moving_lookahead": "apf-mj sweep benchmarks/moving_lookahead.toml --out results/lookahead",
+    "sweep_bore_near_seed2002": "apf-mj sweep sweep_bore_near --seed 2002 --out results/near_2002",
+    "sweep_moving": "apf-mj sweep sweep_moving --out results/moving",
+    "moving_fast": "apf-mj sweep benchmarks/moving_fast.toml --out results/moving_fast",
+    "sweep_robots": "apf-mj sweep sweep_robots --out results/robots",
+    "sweep_gantry": "apf-mj sweep sweep_gantry --out results/gantry",
+    "sweep_sphere": "apf-mj sweep sweep_sphere --out results/sphere",
+    "sweep_ik_branches": "apf-mj sweep sweep_ik_branches --out results/ik_branches",
+    "sweep_bore": "apf-mj sweep sweep_bore --out results/bore",
+}
 
 
 # ----------------------------------------------------------------------------- the stamp
@@ -120,6 +166,14 @@ def stamp_line(s: dict, what: str = "Measured") -> str:
 # ----------------------------------------------------------------------------- storing data
 
 
+def _shown(path: Path) -> str:
+    """``path`` from the repository root where it is inside it."""
+    try:
+        return str(path.relative_to(ROOT))
+    except ValueError:
+        return str(path)
+
+
 def _write_json(path: Path, doc: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".json.tmp")
@@ -151,7 +205,7 @@ def measure_bench(args: list[str]) -> None:
         "bench": bench,
     }
     _write_json(BENCH_JSON, doc)
-    print(f"stored {BENCH_JSON.relative_to(ROOT)} ({seconds:.0f} s)", file=sys.stderr)
+    print(f"stored {_shown(BENCH_JSON)} ({seconds:.0f} s)", file=sys.stderr)
 
 
 def measure_paper() -> None:
@@ -173,7 +227,65 @@ def measure_paper() -> None:
         "output": done.stdout,
     }
     _write_json(PAPER_JSON, doc)
-    print(f"stored {PAPER_JSON.relative_to(ROOT)} ({seconds:.0f} s)", file=sys.stderr)
+    print(f"stored {_shown(PAPER_JSON)} ({seconds:.0f} s)", file=sys.stderr)
+
+
+def measure_script(name: str, args: list[str]) -> None:
+    """Run the script ``name`` of :data:`SCRIPTS` with ``args`` and store what it printed in
+    docs/data/scripts/NAME.json."""
+    if name not in SCRIPTS:
+        raise SystemExit(f"--script {name}: expected one of {sorted(SCRIPTS)}")
+    script, _, defaults = SCRIPTS[name]
+    args = list(args or defaults)
+    command = " ".join(["python", script, *args])
+    print(f"running: {command}", file=sys.stderr)
+    s = stamp()
+    started = _dt.datetime.now()
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    done = subprocess.run(
+        [sys.executable, str(ROOT / script), *args], cwd=ROOT, capture_output=True, text=True,
+        env=env,
+    )  # fmt: skip
+    if done.returncode != 0:
+        sys.stderr.write(done.stderr)
+        raise SystemExit(f"{script} failed (exit {done.returncode})")
+    seconds = (_dt.datetime.now() - started).total_seconds()
+    doc = {"stamp": s, "command": command, "wall_s": round(seconds, 1), "output": done.stdout}
+    path = SCRIPTS_DIR / f"{name}.json"
+    _write_json(path, doc)
+    print(f"stored {_shown(path)} ({seconds:.0f} s)", file=sys.stderr)
+
+
+def store_suite(reports: list[str]) -> None:
+    """Store the test counts and wall times of ``make test``'s JUnit reports (one per tier:
+    ``build/junit-fast.xml``, ``build/junit-slow.xml``) in docs/data/suite.json."""
+    import xml.etree.ElementTree as ET
+
+    tiers = []
+    for report in reports:
+        path = Path(report)
+        if not path.is_file():
+            raise SystemExit(f"--suite {report}: no such file (make test writes it)")
+        root = ET.parse(path).getroot()
+        suite = root if root.tag == "testsuite" else root.find("testsuite")
+        if suite is None:
+            raise SystemExit(f"--suite {report}: expected a JUnit XML report (<testsuite>)")
+        a = suite.attrib
+        tiers.append(
+            {
+                "report": path.name,
+                "tests": int(a.get("tests", 0)),
+                "failures": int(a.get("failures", 0)),
+                "errors": int(a.get("errors", 0)),
+                "skipped": int(a.get("skipped", 0)),
+                "wall_s": round(float(a.get("time", 0.0)), 1),
+                "finished": _dt.datetime.fromtimestamp(
+                    path.stat().st_mtime, _dt.timezone.utc
+                ).strftime("%Y-%m-%d %H:%M UTC"),
+            }
+        )
+    _write_json(SUITE_JSON, {"stamp": stamp(), "command": "make test", "tiers": tiers})
+    print(f"stored {_shown(SUITE_JSON)}", file=sys.stderr)
 
 
 def _engine_run(pythonpath: str | None, extra: list[str]) -> dict:
@@ -212,7 +324,7 @@ def measure_engine(baseline: str, extra: list[str]) -> None:
         "before": before,
     }
     _write_json(ENGINE_JSON, doc)
-    print(f"stored {ENGINE_JSON.relative_to(ROOT)}", file=sys.stderr)
+    print(f"stored {_shown(ENGINE_JSON)}", file=sys.stderr)
 
 
 def engine_markdown(doc: dict | None) -> str:
@@ -273,6 +385,26 @@ def _compact_meta(meta: dict) -> dict:
     return out
 
 
+def _held_out(meta: dict) -> bool:
+    """Whether a sweep's results were drawn with another seed than its file's (``apf-mj sweep
+    --seed K``): the file named in the summary (or the shipped one of its name) says."""
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10: the backport apf-mj depends on there
+        import tomli as tomllib  # type: ignore[no-redef]
+
+    candidates = [Path(str(meta.get("sweep") or ""))]
+    candidates.append(ROOT / "scenarios" / f"{meta.get('name')}.toml")
+    for path in candidates:
+        if path.is_file():
+            try:
+                seed = tomllib.loads(path.read_text()).get("seed")
+            except (OSError, tomllib.TOMLDecodeError):
+                continue
+            return seed is not None and seed != meta.get("seed")
+    return False
+
+
 def store_results(folder: Path) -> Path:
     """Store the summary of one results folder (or a sweep set's folder) under
     docs/data/sweeps/NAME.json; ``apf-mj report DIR`` writes the summary first if it is
@@ -301,6 +433,8 @@ def store_results(folder: Path) -> Path:
         out.update(name=name, kind="set", parts_meta=metas, variants=doc["parts"])
     else:
         name = str(doc["meta"].get("name") or folder.name)
+        if _held_out(doc["meta"]):  # drawn with --seed K: stored beside the file's own seed
+            name += f"_seed{doc['meta']['seed']}"
         out.update(
             name=name,
             kind="sweep",
@@ -313,7 +447,7 @@ def store_results(folder: Path) -> Path:
     out["command"] = f"apf-mj report {folder.name}"
     path = SWEEPS / f"{name}.json"
     _write_json(path, out)
-    print(f"stored {path.relative_to(ROOT)}", file=sys.stderr)
+    print(f"stored {_shown(path)}", file=sys.stderr)
     return path
 
 
@@ -341,7 +475,7 @@ def render_picture() -> None:
     PICTURE.parent.mkdir(parents=True, exist_ok=True)
     Image.fromarray(last).save(PICTURE, optimize=True)
     print(
-        f"wrote {PICTURE.relative_to(ROOT)}: paper_gantry {result.outcome} in {result.steps}"
+        f"wrote {_shown(PICTURE)}: paper_gantry {result.outcome} in {result.steps}"
         f" steps, min clearance {result.min_clearance:.3f} m",
         file=sys.stderr,
     )
@@ -509,6 +643,52 @@ def paper_markdown(doc: dict | None) -> str:
     return head + "\n" + "\n".join(lines).rstrip() + "\n"
 
 
+def script_markdown(name: str, doc: dict | None) -> str:
+    """A stored script's output under its stamp: its Markdown as printed (numbered or ``###``
+    headings made bold, the page has its own), or its text in a literal block."""
+    script, kind, _ = SCRIPTS[name]
+    if doc is None:
+        return _missing(f"`{script}`", f"python docs/figures.py --script {name}")
+    head = stamp_line(doc["stamp"]) + f" Command: `{doc['command']}` ({doc['wall_s']:.0f} s)."
+    out = doc["output"].rstrip()
+    if kind == "text":
+        return head + "\n\n```text\n" + out + "\n```\n"
+    lines = []
+    for line in out.splitlines():
+        if line.startswith("### "):
+            line = f"**{line[4:].strip()}**"
+        elif re.match(r"^\d+\. ", line):  # "1. what follows": a heading, not a list
+            line = f"**{line.strip()}**"
+        lines.append(line)
+    return head + "\n\n" + "\n".join(lines) + "\n"
+
+
+def suite_markdown(doc: dict | None) -> str:
+    """The suite's tiers: tests, outcomes, wall time."""
+    if doc is None:
+        return _missing(
+            "the test suite", "make test, then python docs/figures.py --suite build/junit-*.xml"
+        )
+    rows = []
+    total = 0
+    for t in doc["tiers"]:
+        tier = {"junit-fast.xml": "fast (`-m 'not slow'`)", "junit-slow.xml": "slow"}.get(
+            t["report"], t["report"]
+        )
+        passed = t["tests"] - t["failures"] - t["errors"] - t["skipped"]
+        total += t["tests"]
+        rows.append(
+            [tier, str(t["tests"]), str(passed), str(t["failures"] + t["errors"]),
+             str(t["skipped"]), f"{t['wall_s']:.0f} s", t["finished"]]
+        )  # fmt: skip
+    head = stamp_line(doc["stamp"], "Stored") + f" Command: `{doc['command']}` (2 workers a tier)."
+    return "\n".join(
+        [head, "", *_table(
+            ["tier", "tests", "passed", "failed", "skipped", "wall", "finished"], rows
+        ), "", f"{total} tests in all.", ""]
+    )  # fmt: skip
+
+
 def _variant_rows(variants: dict, first: list[str] | None = None) -> list[list[str]]:
     rows = []
     for label, s in variants.items():
@@ -552,10 +732,11 @@ _SWEEP_HEAD = [
 ]
 
 
-def sweep_markdown(doc: dict) -> str:
-    """One stored results folder as a Markdown section."""
+def sweep_markdown(doc: dict, heading: bool = True) -> str:
+    """One stored results folder as a Markdown section (``heading``: under a ``###`` heading
+    of its name; without one a page can include it anywhere, in a list item too)."""
     name = doc["name"]
-    lines = [f"### `{name}`", ""]
+    lines = [f"### `{name}`", ""] if heading else []
     s = doc["stamp"]
     finished = doc.get("results_finished") or "an unknown date"
     lines.append(
@@ -637,6 +818,41 @@ def sweeps_markdown() -> str:
     return intro + "\n" + "\n".join(sweep_markdown(d) for d in docs)
 
 
+README = ROOT / "README.md"
+README_BEGIN = (
+    "<!-- docs/figures.py writes this table from docs/data/scripts/mbm.json: do not edit -->"
+)
+README_END = "<!-- end of the generated table -->"
+
+
+def readme_block(doc: dict | None) -> str:
+    """The README's benchmark table: the first table ``benchmarks/mbm.py`` printed (every
+    variant on every shipped MotionBenchMaker set), under its stamp."""
+    if doc is None:
+        return "(not measured yet: `make docs-figures SCRIPTS=mbm` after the runs)"
+    table = []
+    for line in doc["output"].splitlines():
+        if line.startswith("|"):
+            table.append(line)
+        elif table:
+            break
+    s = doc["stamp"]
+    return "\n".join(
+        [*table, "", f"*Measured on {s['date']} on {s['cpu']} ({s['cores']} cores), apf-mj"
+         f" {s['apf_mj']} at commit `{s['commit']}`: `{doc['command']}`.*"]
+    )  # fmt: skip
+
+
+def readme_text(text: str, doc: dict | None) -> str:
+    """``text`` (the README) with its generated block written from ``doc``; unchanged when it
+    has no markers."""
+    if README_BEGIN not in text or README_END not in text:
+        return text
+    head, rest = text.split(README_BEGIN, 1)
+    _, tail = rest.split(README_END, 1)
+    return head + README_BEGIN + "\n" + readme_block(doc) + "\n" + README_END + tail
+
+
 def write_generated() -> list[Path]:
     GENERATED.mkdir(parents=True, exist_ok=True)
     bench = json.loads(BENCH_JSON.read_text()) if BENCH_JSON.is_file() else None
@@ -644,8 +860,29 @@ def write_generated() -> list[Path]:
     paper = json.loads(PAPER_JSON.read_text()) if PAPER_JSON.is_file() else None
     files["paper_experiments.md"] = paper_markdown(paper)
     files["sweeps.md"] = sweeps_markdown()
+    for name, how in PAGE_SWEEPS.items():  # until stored: how to measure it
+        files[f"sweep_{name}.md"] = _missing(
+            f"`{name}`", f"{how} --workers 2; make docs-figures RESULTS=DIR"
+        )
+    for path in sorted(SWEEPS.glob("*.json")):  # each stored sweep alone, for the pages' includes
+        files[f"sweep_{path.stem}.md"] = sweep_markdown(json.loads(path.read_text()), False)
     engine = json.loads(ENGINE_JSON.read_text()) if ENGINE_JSON.is_file() else None
     files["engine.md"] = engine_markdown(engine)
+    for name in SCRIPTS:
+        path = SCRIPTS_DIR / f"{name}.json"
+        files[f"script_{name}.md"] = script_markdown(
+            name, json.loads(path.read_text()) if path.is_file() else None
+        )
+    suite = json.loads(SUITE_JSON.read_text()) if SUITE_JSON.is_file() else None
+    files["suite.md"] = suite_markdown(suite)
+    mbm_path = SCRIPTS_DIR / "mbm.json"
+    mbm = json.loads(mbm_path.read_text()) if mbm_path.is_file() else None
+    if README.is_file():
+        current = README.read_text()
+        updated = readme_text(current, mbm)
+        if updated != current:
+            README.write_text(updated)
+            print("wrote the benchmark table in README.md", file=sys.stderr)
     written = []
     for name, text in files.items():
         path = GENERATED / name
@@ -679,7 +916,25 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--engine-args", default="--episodes 200", help="benchmarks/engine.py's options"
     )
+    ap.add_argument(
+        "--script",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar=("NAME", "ARGS"),
+        help=f"run a script and store its tables (NAME: one of {', '.join(SCRIPTS)}; "
+        "ARGS: its own arguments, e.g. --script mbm results/mbm/box_ur5 ...; quote the whole"
+        " to pass options: --script 'global_planning --problems 20')",
+    )
+    ap.add_argument(
+        "--suite", nargs="+", metavar="JUNIT_XML", help="store make test's JUnit reports"
+    )
     args = ap.parse_args(argv)
+    for items in args.script:  # "NAME ARG ..." in one quoted word, or NAME ARG ... as words
+        name, *script_args = shlex.split(items[0]) + items[1:]
+        measure_script(name, script_args)
+    if args.suite:
+        store_suite(args.suite)
     if args.engine:
         measure_engine(args.engine, args.engine_args.split())
     if args.measure:
@@ -690,7 +945,7 @@ def main(argv=None) -> int:
     if args.picture:
         render_picture()
     written = write_generated()
-    print(f"wrote {len(written)} tables in {GENERATED.relative_to(ROOT)}/", file=sys.stderr)
+    print(f"wrote {len(written)} tables in {_shown(GENERATED)}/", file=sys.stderr)
     return 0
 
 

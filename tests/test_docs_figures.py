@@ -1,0 +1,103 @@
+"""docs/figures.py: every table a page includes is written from the stored data (or says how to
+measure it), and the stored scripts' output and the suite's JUnit reports render as tables."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+
+
+@pytest.fixture()
+def figures(tmp_path, monkeypatch):
+    spec = importlib.util.spec_from_file_location("docs_figures", DOCS / "figures.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    monkeypatch.setattr(module, "GENERATED", tmp_path / "_generated")
+    return module
+
+
+def _includes() -> set[str]:
+    found = set()
+    for page in DOCS.glob("*.md"):
+        found |= set(re.findall(r"\{include\} _generated/([\w.-]+\.md)", page.read_text()))
+    return found
+
+
+def test_every_included_table_is_written(figures):
+    written = {p.name for p in figures.write_generated()}
+    wanted = _includes()
+    assert wanted, "the pages include no generated table"
+    assert wanted <= written, sorted(wanted - written)
+
+
+def test_no_page_keeps_a_table_typed_by_hand():
+    """The pages' measured tables come from docs/data/ (issue: "never typed by hand"); the
+    notes that said "Measured by hand" are gone, save those listed here as not yet measured."""
+    left = {}
+    for page in DOCS.glob("*.md"):
+        n = page.read_text().count("**Measured by hand**")
+        if n:
+            left[page.name] = n
+    assert left == {"benchmarks.md": 3}, left  # safety, robots, moving sweeps (see the notes)
+
+
+def test_a_stored_script_renders_as_markdown_or_as_text(figures):
+    doc = {
+        "stamp": figures.stamp(),
+        "command": "python benchmarks/servo.py",
+        "wall_s": 3.0,
+        "output": "### A heading\n1. a numbered heading\n| a | b |\n|---|---|\n| 1 | 2 |\n",
+    }
+    md = figures.script_markdown("servo", doc)
+    assert "**A heading**" in md and "**1. a numbered heading**" in md and "| 1 | 2 |" in md
+    assert "python benchmarks/servo.py" in md and "(3 s)" in md
+    text = figures.script_markdown("servo_loop_500hz", dict(doc, output="2500 calls"))
+    assert "```text\n2500 calls\n```" in text
+    assert "--script servo" in figures.script_markdown("servo", None)
+
+
+def test_the_suites_junit_reports_become_a_table(figures, tmp_path, monkeypatch):
+    monkeypatch.setattr(figures, "SUITE_JSON", tmp_path / "suite.json")
+    fast, slow = tmp_path / "junit-fast.xml", tmp_path / "junit-slow.xml"
+    fast.write_text(
+        '<?xml version="1.0"?><testsuites><testsuite name="pytest" errors="0" failures="1"'
+        ' skipped="2" tests="10" time="12.5"/></testsuites>'
+    )
+    slow.write_text(
+        '<testsuite name="pytest" errors="0" failures="0" skipped="0" tests="3" time="40"/>'
+    )
+    figures.store_suite([str(fast), str(slow)])
+    doc = json.loads((tmp_path / "suite.json").read_text())
+    assert [t["tests"] for t in doc["tiers"]] == [10, 3]
+    md = figures.suite_markdown(doc)
+    assert "| fast (`-m 'not slow'`) | 10 | 7 | 1 | 2 | 12 s |" in md
+    assert "| slow | 3 | 3 | 0 | 0 | 40 s |" in md and "13 tests in all." in md
+    with pytest.raises(SystemExit, match="no such file"):
+        figures.store_suite([str(tmp_path / "missing.xml")])
+
+
+def test_a_held_out_seed_is_stored_beside_the_files_own(figures, tmp_path):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('name = "s"\nseed = 7\n')
+    assert not figures._held_out({"sweep": str(sweep), "name": "s", "seed": 7})
+    assert figures._held_out({"sweep": str(sweep), "name": "s", "seed": 8})
+
+
+def test_the_readmes_benchmark_table_is_the_stored_one(figures):
+    """README.md's MotionBenchMaker table is written by docs/figures.py from
+    docs/data/scripts/mbm.json: the committed README holds exactly what it would write."""
+    text = (ROOT / "README.md").read_text()
+    assert figures.README_BEGIN in text and figures.README_END in text
+    path = figures.SCRIPTS_DIR / "mbm.json"
+    doc = json.loads(path.read_text()) if path.is_file() else None
+    assert figures.readme_text(text, doc) == text
+    edited = text.replace(figures.README_END, "| a row typed by hand |\n" + figures.README_END)
+    assert figures.readme_text(edited, doc) == text
