@@ -73,11 +73,18 @@ def main() -> None:
         ),
         ("paper", True): episodes("paper_table4", PAPER_PROFILE, mode),
     }
+    try:  # apf-guided needs OMPL (the [plan] extra)
+        runs[("apf-guided", True)] = episodes(
+            "paper_table4", {"planner.algorithm": "apf-guided"}, mode
+        )
+        guided_head = " | apf-guided"
+    except ImportError:
+        guided_head = ""
     print(
         "| test | paper | default, no escape | default, escape | paper profile, no escape "
-        "| paper profile, escape | min clearance [m] (default, escape) |"
+        f"| paper profile, escape{guided_head} | min clearance [m] (default, escape) |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|" + ("---|" if guided_head else ""))
     for i in range(7):
         cols = [cell(runs[k][i]) for k in runs]
         print(
@@ -85,29 +92,33 @@ def main() -> None:
             + " | ".join(cols)
             + f" | {runs[('default', True)][i].min_clearance:.3f} |"
         )
+    print()
     for k, rs in runs.items():
         ok = sum(r.outcome == "reached" for r in rs)
-        contacts = sum(r.contacts for r in rs)
-        print(
-            f"\n{k[0]} settings, escape {'on' if k[1] else 'off'}: {ok}/7 reached, "
-            f"{contacts} contacts",
-            end="",
-        )
-    print("\n")
+        contacts = sum(r.contacts + r.floor_contacts + r.self_contacts for r in rs)
+        what = "apf-guided" if k[0] == "apf-guided" else (
+            f"{k[0]} settings, escape {'on' if k[1] else 'off'}"
+        )  # fmt: skip
+        print(f"- {what}: {ok}/7 reached, {contacts} contacts (obstacle, floor or self)")
+    print()
 
     print("### All IK solutions of a start pose (Experiments 1 and 3)\n")
-    print("| scenario | IK solutions | escape off | escape on | contacts |")
-    print("|---|---|---|---|---|")
+    print(
+        "| scenario | IK solutions | escape off | escape on | escape on, self term on "
+        "| contacts with an obstacle |"
+    )
+    print("|---|---|---|---|---|---|")
     for name in ("paper_table3_ik", "paper_experiment3"):
         off = episodes(name, {"planner.escape": False}, mode)
         on = episodes(name, {}, mode)
+        own = episodes(name, {"planner.self_collision": True}, mode)
 
         def summary(rs):
             return ", ".join(f"{v} {k}" for k, v in sorted(Counter(r.outcome for r in rs).items()))
 
         print(
-            f"| {name} | {len(on)} | {summary(off)} | {summary(on)} | "
-            f"{sum(r.contacts for r in off + on)} |"
+            f"| {name} | {len(on)} | {summary(off)} | {summary(on)} | {summary(own)} | "
+            f"{sum(r.contacts for r in off + on + own)} |"
         )
 
     print("\n### Gantry field variants\n")

@@ -907,6 +907,9 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--results", nargs="*", default=[], metavar="DIR", help="results folders to store"
     )
+    ap.add_argument(
+        "--paper", action="store_true", help="run benchmarks/paper_experiments.py alone again"
+    )
     ap.add_argument("--picture", action="store_true", help="render docs/_static/paper_gantry.png")
     ap.add_argument(
         "--engine",
@@ -939,6 +942,7 @@ def main(argv=None) -> int:
         measure_engine(args.engine, args.engine_args.split())
     if args.measure:
         measure_bench(args.bench_args.split())
+    if args.measure or args.paper:
         measure_paper()
     for folder in args.results:
         store_results(Path(folder))
