@@ -115,8 +115,8 @@ PLANNER_BOUNDS: dict[str, tuple[float, float, bool]] = {
 }
 #: [s] of OMPL search an apf-guided episode may spend at most: ompl_budget * guided_max_queries
 #: (each query searches up to ompl_budget per rung, more after a timeout, the budgets granted
-#: summing to at most this product: apf_mj/planners/guided.py). As long as the longest episode's simulated time
-#: (MAX_SIM_TIME); the bounds alone allowed 600 s * 1000 queries, a week.
+#: summing to at most this product: apf_mj/planners/guided.py). As long as the longest
+#: episode's simulated time (MAX_SIM_TIME); the bounds alone allowed 600 s * 1000 queries, a week.
 MAX_SEARCH_TIME = 3600.0
 #: (low, high, low_excluded) of each field of SimulationSettings [s].
 SIMULATION_BOUNDS: dict[str, tuple[float, float, bool]] = {
@@ -243,7 +243,7 @@ class PlannerSettings:
     moving_lookahead: float = 0.3  # [s] tau
     # ompl baseline (docs/global.md, "The ompl baseline"): one RRT-Connect query at reset, the path
     # simplified and time-parameterised (ruckig) within these limits, then followed tick by tick.
-    ompl_budget: float = 3.0  # [s] search time of the query; none found: the episode gives up
+    ompl_budget: float = 3.0  # [s] of search work per query and rung (oracle.STATES_PER_SECOND)
     ompl_margin: float = 0.02  # [m] clearance of every checked state to obstacles and the floor
     # The goal zone (the margin's taper): a state whose links are all within ompl_goal_radius
     # of where they are at a goal configuration (the reach bound sum_j R_j |q_j - g_j|,

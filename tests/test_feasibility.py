@@ -218,6 +218,45 @@ def test_an_impossible_budget_gives_unknown():
     assert r.answer == "unknown" and "budget" in r.reason and r.path is None
 
 
+def test_the_budget_is_work_so_a_slow_machine_gets_the_same_answer(monkeypatch):
+    """A query stops after budget * STATES_PER_SECOND configuration checks, not after a time:
+    with every check made slower than the whole budget allows in wall time, the answers (and
+    the paths, the checks counted) are the same as at full speed, feasible or unknown."""
+    _needs_plan()
+    import time
+
+    from apf_mj.global_planning import oracle
+
+    sc = load_scenario("paper_gantry")
+
+    def answers():
+        # Table 3's search needs more than one check (1e-5 s of work) and fewer than 3,000
+        return [oracle.check_feasibility(sc, budget=b) for b in (1e-5, 0.02)]
+
+    quick = answers()
+    assert [a.answer for a in quick] == ["unknown", "feasible"]
+    assert "configuration checks" in quick[0].reason
+
+    monkeypatch.setattr(oracle, "WALL_FACTOR", 1000.0)  # the backstop out of the way
+    is_valid, motion_valid = ValidityChecker.is_valid, ValidityChecker.motion_valid
+
+    def slow_state(self, q):
+        time.sleep(5e-3)
+        return is_valid(self, q)
+
+    def slow_motion(self, q0, q1, **kw):
+        time.sleep(5e-3)
+        return motion_valid(self, q0, q1, **kw)
+
+    monkeypatch.setattr(ValidityChecker, "is_valid", slow_state)
+    monkeypatch.setattr(ValidityChecker, "motion_valid", slow_motion)
+    slow = answers()
+    assert slow[1].search_ms > 1000 * 0.02  # a wall-clock budget would have stopped it
+    for a, b in zip(quick, slow):
+        assert (a.answer, a.states_checked) == (b.answer, b.states_checked)
+    assert np.array_equal(quick[1].path, slow[1].path)
+
+
 def test_goal_configurations_are_shifted_next_to_the_start():
     from apf_mj.global_planning.oracle import goal_configurations
 

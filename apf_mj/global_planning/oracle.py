@@ -10,7 +10,8 @@ to *any* arm configuration at the goal pose?
    With a goal zone (``goal_margin``, ``goal_radius``: :func:`solve`) the goal configurations,
    and the states near them, keep the zone's smaller margin.
 3. One RRT-Connect query (OMPL) in joint space from the start to any of them (``ob.GoalStates``),
-   with the checker's states and motions, for at most ``budget`` seconds: a path is simplified
+   with the checker's states and motions, within ``budget`` (:data:`STATES_PER_SECOND`: a
+   budget of work, not of wall time): a path is simplified
    (OMPL's vertex reduction and rope shortcutting, with the same checks), verified again edge
    by edge, and the answer is
    ``feasible``; no path within the budget is ``unknown`` (not a proof of infeasibility).
@@ -19,9 +20,10 @@ to *any* arm configuration at the goal pose?
 rung has a path: a problem's label is ``feasible`` when there is a path keeping 5 mm, and its
 ``feasible_margin`` the largest rung with one.
 
-OMPL's random numbers are seeded from ``seed`` before any of its objects exists, so the same
-problem and seed give the same answer and path in every run and process (as long as the query
-finishes within its budget: a wall-clock budget that runs out is the one thing that differs).
+OMPL's random numbers are seeded from ``seed`` before any of its objects exists, and the search
+stops after a number of configuration checks, not after a time, so the same problem and seed
+give the same answer and path in every run and process, on a busy machine as on a quiet one
+(unless the wall-clock backstop, :data:`WALL_FACTOR` times the budget, stops it first).
 Every OMPL object lives inside :func:`plan_path` only, so nanobind reports no leaked references
 at interpreter exit.
 """
@@ -53,6 +55,20 @@ __all__ = [
 
 #: The oracle's answers.
 ANSWERS = ("feasible", "infeasible", "unknown")
+#: A query's budget is work: ``budget`` [s] allows ``budget * STATES_PER_SECOND`` configuration
+#: checks (states and the states of motion checks, :attr:`ValidityChecker.states_checked`), so
+#: that its answer does not depend on the machine's speed or load. A choice of ours: with a
+#: wall-clock budget, a query at the edge of its budget answered "feasible" when it labelled a
+#: problem and "unknown" when apf-guided asked the same query (same seed) in an episode on a
+#: busier machine (MotionBenchMaker's bookshelf, Panda). 150,000 checks per second: the
+#: checker's rate in long searches among the Panda's bookshelf (120,000-127,000 checks/s on the
+#: 2-core development machine; the UR5's gantry searches check 230,000/s and more).
+STATES_PER_SECOND = 150_000
+#: The wall-clock backstop: a query stops after ``WALL_FACTOR * budget + WALL_SLACK`` seconds
+#: even with checks left (a machine a quarter as fast; the slack covers OMPL's set-up, some
+#: milliseconds, for the smallest budgets); only then can its answer differ.
+WALL_FACTOR = 4.0
+WALL_SLACK = 0.5  # [s]
 #: Reasons of an ``infeasible`` answer.
 START_IN_COLLISION = "start in collision"
 NO_IK = "the goal pose has no IK solution"
@@ -163,8 +179,9 @@ def plan_path(
     checker: ValidityChecker, q_start, goals, *, budget: float, seed: int, timings=None
 ) -> np.ndarray | None:
     """One RRT-Connect query from ``q_start`` to any row of ``goals`` (valid configurations),
-    within ``budget`` [s]: the simplified path (k, n), or None. Every OMPL object is local.
-    ``timings`` (a dict) receives ``search_ms`` and ``simplify_ms``."""
+    within ``budget`` [s] of work (``budget * STATES_PER_SECOND`` configuration checks, at
+    most ``WALL_FACTOR * budget + WALL_SLACK`` seconds): the simplified path (k, n), or None.
+    Every OMPL object is local. ``timings`` (a dict) receives ``search_ms`` and ``simplify_ms``."""
     timings = {} if timings is None else timings
     ob, og, ou = require_ompl()
     ou.setLogLevel(ou.LogLevel.LOG_NONE)
@@ -201,8 +218,15 @@ def plan_path(
         goal.addState(st)
     ss.setGoal(goal)
     ss.setPlanner(og.RRTConnect(si))
+    limit = checker.states_checked + max(1, int(budget * STATES_PER_SECOND))
+
+    def out_of_work() -> bool:
+        return checker.states_checked >= limit
+
+    work = ob.PlannerTerminationCondition(out_of_work)
+    backstop = ob.timedPlannerTerminationCondition(WALL_FACTOR * float(budget) + WALL_SLACK)
     t0 = time.perf_counter()
-    ss.solve(float(budget))
+    ss.solve(ob.plannerOrTerminationCondition(work, backstop))
     timings["search_ms"] = 1000.0 * (time.perf_counter() - t0)
     if not ss.haveExactSolutionPath():
         return None
@@ -313,7 +337,11 @@ def solve(
             checker.set_goal_zone(np.array(goals), float(goal_radius), zone)
         path = plan_path(checker, q_start, goals, budget=budget, seed=seed, timings=timings)
         if path is None:
-            return answer("unknown", f"no path found within the budget of {budget:g} s")
+            work = int(budget * STATES_PER_SECOND)
+            return answer(
+                "unknown",
+                f"no path found within the budget of {budget:g} s ({work:,} configuration checks)",
+            )
         if not checker.path_valid(path):  # OMPL checked it with these checks; a safety net
             return answer("unknown", "the planner's path failed the final check")
     finally:

@@ -31,17 +31,21 @@ and timing: :mod:`apf_mj.kernels.step`) and adds a global view:
 4. **The escape force** (Section 3) stays: a local minimum for which the oracle finds no path
    (``infeasible`` or ``unknown`` within its budget), or one past the query limit, gets the
    paper's perpendicular escape as before.
-5. **The search budget grows after a timeout.** A query searches up to ``ompl_budget`` [s] per
-   rung of the ladder. When RRT-Connect ran out of time at any rung (the answer ``unknown``: no
-   path and no proof there is none), the next query's budget doubles, up to
+5. **The search budget grows after a timeout.** A query searches up to ``ompl_budget`` [s] of
+   work per rung of the ladder (:data:`apf_mj.global_planning.oracle.STATES_PER_SECOND`
+   configuration checks a second). When RRT-Connect ran out of it at any rung (the answer
+   ``unknown``: no path and no proof there is none), the next query's budget doubles, up to
    :data:`BUDGET_GROWTH` times ``ompl_budget``; the budgets an episode grants sum to at most
    ``ompl_budget * guided_max_queries`` (the bound of :data:`apf_mj.settings.MAX_SEARCH_TIME`),
-   so a growing budget leaves fewer queries. A choice of ours (the paper has no global layer):
-   on MotionBenchMaker's bookshelf the labelling query found a path within its 3 s where the
-   episode's later queries, from a trapped configuration deeper in the shelf, kept timing out.
+   so a growing budget leaves fewer queries. A start query (1) that timed out is asked again
+   at once, from the start, with the grown budget (and the next seed). A choice of ours (the
+   paper has no global layer): on MotionBenchMaker's bookshelf (Panda) the queries from a
+   trapped configuration deeper in the shelf kept timing out at 3 s.
 
-Each query is seeded ``ompl_seed + k`` (k = the query's number in the episode), so episodes are
-the same on every run and worker count, as long as each query finishes within its budget.
+Each query is seeded ``ompl_seed + k`` (k = the query's number in the episode), and its budget is
+work, not wall time, so episodes are the same on every run, machine load and worker count. The
+start query is the feasibility label's own query (the same start, goal, seed, budget and
+ladder): where the label found a path, so does the episode.
 """
 
 from __future__ import annotations
@@ -176,7 +180,8 @@ class GuidedAPFPlanner:
         for a path at once (the module docstring, 1)."""
         self._clear(q0)
         if self.settings.guided_max_queries > 0 and self._own_branch_blocked():
-            self._plan()
+            if not self._plan() and self._timed_out and self._can_query():
+                self._plan()  # the start query ran out of time: once more, the budget grown
 
     def _clear(self, q0) -> None:
         """The planner at q0 with no path and no query made."""
@@ -189,6 +194,7 @@ class GuidedAPFPlanner:
         self.apf.set_subgoal(None)
         self.global_queries = 0
         self.search_granted = 0.0  # [s] of search budget the queries so far were given
+        self._timed_out = False  # the last query ran out of time at some rung ("unknown")
         self._growth = 1.0  # the next query's budget / ompl_budget (doubles after "unknown")
         self.guided = False
         self.last_answer: Feasibility | None = None
@@ -340,7 +346,8 @@ class GuidedAPFPlanner:
             goal_margin=s.ompl_goal_margin,
             goal_radius=s.ompl_goal_radius,
         )
-        if any(a.answer == "unknown" for a in ladder.answers.values()):
+        self._timed_out = any(a.answer == "unknown" for a in ladder.answers.values())
+        if self._timed_out:
             self._growth = min(BUDGET_GROWTH, 2.0 * self._growth)
         self.last_answer = answer = ladder.answer
         return answer
