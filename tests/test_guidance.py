@@ -475,6 +475,9 @@ def test_ctrl_c_acts_at_once_while_ray_init_hangs(monkeypatch):
     if threading.current_thread() is not threading.main_thread():
         pytest.skip("signals reach the main thread only")
     monkeypatch.setenv("APF_MJ_RAY_TIMEOUT", "60")
+    # Python's own SIGINT handler, as a user's process has it: in `make test` some earlier test
+    # of the same xdist worker left another one (it swallowed the signal: not yet found)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.5, lambda: signal.raise_signal(signal.SIGINT))
     t0 = time.perf_counter()
     timer.start()
@@ -483,6 +486,7 @@ def test_ctrl_c_acts_at_once_while_ray_init_hangs(monkeypatch):
             backends._ray_start(_FakeRay(hang=30), 1, None, False)
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     assert time.perf_counter() - t0 < 5
 
 
@@ -495,13 +499,11 @@ def test_the_thread_that_ran_ray_init_lives_until_ray_is_shut_down():
     def init_threads():
         return [t for t in threading.enumerate() if t.name == "apf-mj ray.init"]
 
-    before = len(init_threads())
+    before = set(init_threads())  # (another test's hung thread may end meanwhile)
     fake = _FakeRay(hang=0)
     assert backends._ray_start(fake, 1, None, False) is True
     assert fake.calls == [{"num_cpus": 1, "include_dashboard": False, "log_to_driver": False}]
-    assert len(init_threads()) == before + 1  # still alive after ray.init returned
+    (mine,) = set(init_threads()) - before  # still alive after ray.init returned
     backends._release_ray_init()
-    deadline = time.monotonic() + 5
-    while len(init_threads()) > before and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert len(init_threads()) == before
+    mine.join(timeout=5)
+    assert not mine.is_alive()
