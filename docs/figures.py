@@ -653,13 +653,18 @@ def script_markdown(name: str, doc: dict | None) -> str:
     out = doc["output"].rstrip()
     if kind == "text":
         return head + "\n\n```text\n" + out + "\n```\n"
-    lines = []
+    lines: list[str] = []
     for line in out.splitlines():
+        heading = line.startswith("### ") or re.match(r"^\d+\. ", line)
         if line.startswith("### "):
             line = f"**{line[4:].strip()}**"
-        elif re.match(r"^\d+\. ", line):  # "1. what follows": a heading, not a list
+        elif heading:  # "1. what follows": a heading, not a list
             line = f"**{line.strip()}**"
+        if heading and lines and lines[-1]:
+            lines.append("")
         lines.append(line)
+        if heading:
+            lines.append("")  # (a table must not follow a paragraph's line)
     return head + "\n\n" + "\n".join(lines) + "\n"
 
 
