@@ -46,7 +46,7 @@ def test_no_page_keeps_a_table_typed_by_hand():
         n = page.read_text().count("**Measured by hand**")
         if n:
             left[page.name] = n
-    assert left == {"benchmarks.md": 3}, left  # safety, robots, moving sweeps (see the notes)
+    assert left == {"benchmarks.md": 2}, left  # safety, robots (see the notes)
 
 
 def test_a_stored_script_renders_as_markdown_or_as_text(figures):
