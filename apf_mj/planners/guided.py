@@ -320,9 +320,13 @@ class GuidedAPFPlanner:
         and search budget left of ``ompl_budget * guided_max_queries`` (the module docstring,
         5)."""
         s = self.settings
-        pool = s.ompl_budget * s.guided_max_queries
-        left = self.search_granted < pool or s.ompl_budget == 0.0
-        return self.global_queries < s.guided_max_queries and left
+        return s.guided_max_queries > self.global_queries and self.search_granted < self._pool
+
+    @property
+    def _pool(self) -> float:
+        """[s] of search budget one episode may grant: ``ompl_budget * guided_max_queries``
+        (``ompl_budget`` > 0, settings.py)."""
+        return self.settings.ompl_budget * self.settings.guided_max_queries
 
     def _query(self, q) -> Feasibility:
         """One global query (it counts once): the oracle down the clearance ladder from
@@ -331,8 +335,7 @@ class GuidedAPFPlanner:
         ``ompl_budget`` times the growth (the module docstring, 5), at most what is left."""
         s = self.settings
         self.global_queries += 1
-        pool = s.ompl_budget * s.guided_max_queries
-        budget = min(s.ompl_budget * self._growth, max(0.0, pool - self.search_granted))
+        budget = min(s.ompl_budget * self._growth, max(0.0, self._pool - self.search_granted))
         self.search_granted += budget
         ladder = solve_ladder(
             self.robot,
