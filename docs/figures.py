@@ -694,6 +694,12 @@ def suite_markdown(doc: dict | None) -> str:
     )  # fmt: skip
 
 
+def _label(label: str) -> str:
+    """A variant's label as the tables show it: ``algorithm=X`` as ``X`` (as the report's
+    figures do), the other ``key=value`` parts kept."""
+    return ", ".join(p.removeprefix("algorithm=") for p in str(label).split(","))
+
+
 def _variant_rows(variants: dict, first: list[str] | None = None) -> list[list[str]]:
     rows = []
     for label, s in variants.items():
@@ -706,7 +712,7 @@ def _variant_rows(variants: dict, first: list[str] | None = None) -> list[list[s
         rows.append(
             [
                 *(first or []),
-                f"`{label}`",
+                f"`{_label(label)}`",
                 str(s.get("valid", "-")),
                 str(s.get("feasible", "-")),
                 _pct(s.get("success_feasible_rate"), s.get("success_feasible_ci95", [0, 0])),
@@ -737,6 +743,32 @@ _SWEEP_HEAD = [
 ]
 
 
+def _outcome_kinds(variants: list[dict]) -> list[str]:
+    """The outcomes some variant has, in the summaries' order."""
+    seen = dict.fromkeys(o for s in variants for o in (s.get("outcomes") or {}))
+    return [k for k in seen if any((s.get("outcomes") or {}).get(k) for s in variants)]
+
+
+def _outcome_rows(variants: dict, kinds: list[str], first: list[str] | None = None):
+    """Each variant's episodes by outcome, with its escapes (the outcomes table's rows)."""
+    return [
+        [
+            *(first or []),
+            f"`{_label(label)}`",
+            *(str((s.get("outcomes") or {}).get(k, 0)) for k in kinds),
+            str(s.get("episodes_with_escapes", "-")),
+            str(s.get("successes_after_escape", "-")),
+        ]
+        for label, s in variants.items()
+    ]
+
+
+_OUTCOMES_INTRO = (
+    "Episodes by outcome; \"with an escape\": episodes in which the local-minimum escape"
+    " force acted, \"reached after an escape\": their successes:"
+)
+
+
 def sweep_markdown(doc: dict, heading: bool = True) -> str:
     """One stored results folder as a Markdown section (``heading``: under a ``###`` heading
     of its name; without one a page can include it anywhere, in a list item too)."""
@@ -763,6 +795,12 @@ def sweep_markdown(doc: dict, heading: bool = True) -> str:
             ]
             rows += _variant_rows(variants, first)
         lines += _table(["part", *_SWEEP_HEAD], rows)
+        kinds = _outcome_kinds(list(doc["variants"].values()))
+        rows = []
+        for part, variants in parts.items():
+            rows += _outcome_rows(variants, kinds, [f"`{part}`"])
+        head = ["part", "variant", *kinds, "with an escape", "reached after an escape"]
+        lines += ["", _OUTCOMES_INTRO, "", *_table(head, rows)]
     else:
         m = doc["meta"]
         lines.append(
@@ -772,11 +810,15 @@ def sweep_markdown(doc: dict, heading: bool = True) -> str:
         )
         lines.append("")
         lines += _table(_SWEEP_HEAD, _variant_rows(doc["variants"]))
+        kinds = _outcome_kinds(list(doc["variants"].values()))
+        head = ["variant", *kinds, "with an escape", "reached after an escape"]
+        rows = _outcome_rows(doc["variants"], kinds)
+        lines += ["", _OUTCOMES_INTRO, "", *_table(head, rows)]
     if doc.get("by_speed"):
         lines += ["", "By the obstacle's speed:", ""]
         rows = [
             [
-                f"`{r['variant']}`",
+                f"`{_label(r['variant'])}`",
                 f"{r['speed_low']:g}-{r['speed_high']:g}",
                 str(r["valid"]),
                 f"{r['collision']} of {r['valid']}: "
@@ -792,7 +834,7 @@ def sweep_markdown(doc: dict, heading: bool = True) -> str:
         lines += ["", "Paired on the same problems (McNemar's exact test, Holm-adjusted):", ""]
         rows = [
             [
-                f"`{p['a']}` vs `{p['b']}`",
+                f"`{_label(p['a'])}` vs `{_label(p['b'])}`",
                 str(p["pairs"]),
                 str(p["only_a"]),
                 str(p["only_b"]),

@@ -101,3 +101,39 @@ def test_the_readmes_benchmark_table_is_the_stored_one(figures):
     assert figures.readme_text(text, doc) == text
     edited = text.replace(figures.README_END, "| a row typed by hand |\n" + figures.README_END)
     assert figures.readme_text(edited, doc) == text
+
+
+def test_a_stored_sweep_shows_its_outcomes_and_short_labels(figures):
+    """A stored sweep's section: the variants named without ``algorithm=``, and an outcomes
+    table with the outcomes some variant has (and only those) and the escapes."""
+
+    def variant(reached, trapped, escapes, after):
+        return {
+            "valid": 10,
+            "feasible": 10,
+            "success_feasible_rate": reached / 10,
+            "success_feasible_ci95": [0.0, 1.0],
+            "success_rate": reached / 10,
+            "success_ci95": [0.0, 1.0],
+            "outcomes": {"reached": reached, "local_minimum": trapped, "collision": 0},
+            "episodes_with_escapes": escapes,
+            "successes_after_escape": after,
+        }
+
+    doc = {
+        "name": "s",
+        "kind": "sweep",
+        "folder": "r",
+        "command": "apf-mj report r",
+        "results_finished": None,
+        "stamp": figures.stamp(),
+        "meta": {"episodes": 10, "seed": 1, "mode": "physics"},
+        "variants": {
+            "algorithm=apf": variant(6, 4, 5, 1),
+            "algorithm=apf,escape=false": variant(5, 5, 0, 0),
+        },
+    }
+    md = figures.sweep_markdown(doc)
+    assert "algorithm=" not in md
+    assert "| variant | reached | local_minimum | with an escape | reached after an escape |" in md
+    assert "| `apf` | 6 | 4 | 5 | 1 |" in md and "| `apf, escape=false` | 5 | 5 | 0 | 0 |" in md
