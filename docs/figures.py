@@ -764,8 +764,8 @@ def _outcome_rows(variants: dict, kinds: list[str], first: list[str] | None = No
 
 
 _OUTCOMES_INTRO = (
-    "Episodes by outcome; \"with an escape\": episodes in which the local-minimum escape"
-    " force acted, \"reached after an escape\": their successes:"
+    'Episodes by outcome; "with an escape": episodes in which the local-minimum escape'
+    ' force acted, "reached after an escape": their successes:'
 )
 
 
@@ -890,14 +890,60 @@ def readme_block(doc: dict | None) -> str:
     )  # fmt: skip
 
 
-def readme_text(text: str, doc: dict | None) -> str:
-    """``text`` (the README) with its generated block written from ``doc``; unchanged when it
-    has no markers."""
-    if README_BEGIN not in text or README_END not in text:
+README_SAFETY_BEGIN = (
+    "<!-- docs/figures.py writes this item from docs/data/sweeps/: do not edit -->"
+)
+README_SAFETY_END = "<!-- end of the generated item -->"
+SAFETY_SWEEPS = ("sweep_gantry", "sweep_sphere", "sweep_ik_branches", "sweep_bore")
+
+
+def readme_safety(sweeps: dict[str, dict]) -> str:
+    """The README's safety item: the four shipped gantry and sphere sweeps' stored results
+    summed (valid episodes per planner, apf-guided's successes over feasible problems and its
+    contacts, the paper's APF's range of rates, mink's collisions)."""
+    docs = [sweeps.get(name) for name in SAFETY_SWEEPS]
+    if any(d is None for d in docs):
+        return (
+            "- The four shipped gantry and sphere sweeps: not stored yet"
+            " (`make docs-figures RESULTS=DIR`, see docs/benchmarks.md)."
+        )
+
+    def of(algorithm: str) -> list[dict]:
+        return [d["variants"][f"algorithm={algorithm}"] for d in docs]
+
+    apf, guided, mink = of("apf"), of("apf-guided"), of("mink")
+    rates = [100 * v["success_feasible_rate"] for v in apf]
+    reached = sum(v["success_feasible"] for v in guided)
+    dates = sorted(str(d["results_finished"] or d["stamp"]["date"])[:10] for d in docs)
+    return (
+        f"- On the four shipped gantry and sphere sweeps ({sum(v['valid'] for v in apf):,} valid"
+        f" episodes per planner), `apf-guided` reached {reached:,}"
+        f" of the {sum(v['feasible'] for v in guided):,} feasible problems with"
+        f" {sum(v['collision'] for v in guided)} episodes in contact, the paper's APF"
+        f" {min(rates):.0f}-{max(rates):.0f} % of them with {sum(v['collision'] for v in apf)},"
+        f" and mink collided in {sum(v['collision'] for v in mink)} episodes\n"
+        f'  ([benchmarks](docs/benchmarks.md), "Safety against the baselines"; run'
+        f" {dates[-1]})."
+    )
+
+
+def _between(text: str, begin: str, end: str, block: str) -> str:
+    """``text`` with what stands between the markers ``begin`` and ``end`` replaced by
+    ``block``; unchanged when it lacks them."""
+    if begin not in text or end not in text:
         return text
-    head, rest = text.split(README_BEGIN, 1)
-    _, tail = rest.split(README_END, 1)
-    return head + README_BEGIN + "\n" + readme_block(doc) + "\n" + README_END + tail
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return head + begin + "\n" + block + "\n" + end + tail
+
+
+def readme_text(text: str, doc: dict | None, sweeps: dict[str, dict] | None = None) -> str:
+    """``text`` (the README) with its generated blocks written: the benchmark table from
+    ``doc``, the safety item from the stored ``sweeps`` (by name); unchanged without markers."""
+    text = _between(text, README_BEGIN, README_END, readme_block(doc))
+    if sweeps is not None:
+        text = _between(text, README_SAFETY_BEGIN, README_SAFETY_END, readme_safety(sweeps))
+    return text
 
 
 def write_generated() -> list[Path]:
@@ -926,10 +972,11 @@ def write_generated() -> list[Path]:
     mbm = json.loads(mbm_path.read_text()) if mbm_path.is_file() else None
     if README.is_file():
         current = README.read_text()
-        updated = readme_text(current, mbm)
+        stored = {p.stem: json.loads(p.read_text()) for p in SWEEPS.glob("*.json")}
+        updated = readme_text(current, mbm, stored)
         if updated != current:
             README.write_text(updated)
-            print("wrote the benchmark table in README.md", file=sys.stderr)
+            print("wrote the generated blocks of README.md", file=sys.stderr)
     written = []
     for name, text in files.items():
         path = GENERATED / name

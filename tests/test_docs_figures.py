@@ -91,16 +91,51 @@ def test_a_held_out_seed_is_stored_beside_the_files_own(figures, tmp_path):
     assert figures._held_out({"sweep": str(sweep), "name": "s", "seed": 8})
 
 
-def test_the_readmes_benchmark_table_is_the_stored_one(figures):
-    """README.md's MotionBenchMaker table is written by docs/figures.py from
-    docs/data/scripts/mbm.json: the committed README holds exactly what it would write."""
+def test_the_readmes_generated_blocks_are_the_stored_data(figures):
+    """README.md's MotionBenchMaker table (from docs/data/scripts/mbm.json) and its safety item
+    (from the stored sweeps) are written by docs/figures.py: the committed README holds exactly
+    what it would write, and an edit by hand is written over."""
     text = (ROOT / "README.md").read_text()
-    assert figures.README_BEGIN in text and figures.README_END in text
+    for begin, end in [
+        (figures.README_BEGIN, figures.README_END),
+        (figures.README_SAFETY_BEGIN, figures.README_SAFETY_END),
+    ]:
+        assert begin in text and end in text
     path = figures.SCRIPTS_DIR / "mbm.json"
     doc = json.loads(path.read_text()) if path.is_file() else None
-    assert figures.readme_text(text, doc) == text
+    sweeps = {p.stem: json.loads(p.read_text()) for p in figures.SWEEPS.glob("*.json")}
+    assert figures.readme_text(text, doc, sweeps) == text
     edited = text.replace(figures.README_END, "| a row typed by hand |\n" + figures.README_END)
-    assert figures.readme_text(edited, doc) == text
+    edited = edited.replace(
+        figures.README_SAFETY_END, "- typed by hand\n" + figures.README_SAFETY_END
+    )
+    assert figures.readme_text(edited, doc, sweeps) == text
+
+
+def test_the_readmes_safety_item_sums_the_four_sweeps(figures):
+    def variant(valid, feasible, success, collision):
+        rate = success / feasible
+        return dict(valid=valid, feasible=feasible, success_feasible=success,
+                    success_feasible_rate=rate, collision=collision)  # fmt: skip
+
+    sweeps = {}
+    for k, name in enumerate(figures.SAFETY_SWEEPS):
+        sweeps[name] = {
+            "results_finished": f"2026-12-2{k} 10:00 UTC",
+            "stamp": {"date": "2026-12-25 10:00 UTC"},
+            "variants": {
+                "algorithm=apf": variant(500, 400, 100 + 100 * k, 0),
+                "algorithm=apf-guided": variant(500, 400, 400, 0),
+                "algorithm=mink": variant(500, 400, 200, k),
+            },
+        }
+    item = figures.readme_safety(sweeps)
+    assert "(2,000 valid episodes per planner)" in item
+    assert "reached 1,600 of the 1,600 feasible problems with 0 episodes in contact" in item
+    assert "the paper's APF 25-100 % of them with 0" in item
+    assert "mink collided in 6 episodes" in item and "run 2026-12-23" in item
+    del sweeps["sweep_bore"]
+    assert "not stored yet" in figures.readme_safety(sweeps)
 
 
 def test_a_stored_sweep_shows_its_outcomes_and_short_labels(figures):
