@@ -424,12 +424,17 @@ def store_results(folder: Path) -> Path:
     if "parts" in doc:  # a sweep set's folder
         sweep_set = json.loads((folder / "sweep_set.json").read_text())
         name = str(sweep_set.get("name") or folder.name)
-        metas = {}
+        metas, held_out = {}, set()
         for part in sweep_set.get("parts", []):
             part_name = part["name"] if isinstance(part, dict) else str(part)
             part_summary = folder / part_name / "summary.json"
             if part_summary.is_file():
-                metas[part_name] = _compact_meta(json.loads(part_summary.read_text())["meta"])
+                meta = json.loads(part_summary.read_text())["meta"]
+                metas[part_name] = _compact_meta(meta)
+                if _held_out(meta):
+                    held_out.add(meta["seed"])
+        if len(held_out) == 1:  # every part drawn with --seed K (a set passes K to each part)
+            name += f"_seed{held_out.pop()}"
         out.update(name=name, kind="set", parts_meta=metas, variants=doc["parts"])
     else:
         name = str(doc["meta"].get("name") or folder.name)

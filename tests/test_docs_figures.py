@@ -172,3 +172,23 @@ def test_a_stored_sweep_shows_its_outcomes_and_short_labels(figures):
     assert "algorithm=" not in md
     assert "| variant | reached | local_minimum | with an escape | reached after an escape |" in md
     assert "| `apf` | 6 | 4 | 5 | 1 |" in md and "| `apf, escape=false` | 5 | 5 | 0 | 0 |" in md
+
+
+def test_a_sweep_set_drawn_with_another_seed_is_stored_under_its_own_name(
+    figures, tmp_path, monkeypatch
+):
+    monkeypatch.setattr(figures, "SWEEPS", tmp_path / "sweeps")
+    folder = tmp_path / "robots_99"
+    parts = ["a", "b"]
+    for name in parts:
+        (folder / name).mkdir(parents=True)
+        (folder / name / "episodes.csv").write_text("x\n")
+        toml = tmp_path / f"{name}.toml"
+        toml.write_text('name = "x"\nseed = 5\n')
+        meta = {"name": name, "seed": 99, "sweep": str(toml), "episodes": 3}
+        (folder / name / "summary.json").write_text(json.dumps({"meta": meta}))
+    (folder / "sweep_set.json").write_text(json.dumps({"name": "robots", "parts": parts}))
+    (folder / "summary.json").write_text(json.dumps({"parts": {"a: algorithm=apf": {}}}))
+    path = figures.store_results(folder)
+    assert path.name == "robots_seed99.json"
+    assert json.loads(path.read_text())["parts_meta"]["b"]["seed"] == 99
