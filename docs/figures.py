@@ -44,6 +44,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 DOCS = Path(__file__).resolve().parent
@@ -920,16 +921,20 @@ def readme_safety(sweeps: dict[str, dict]) -> str:
     rates = [100 * v["success_feasible_rate"] for v in apf]
     reached = sum(v["success_feasible"] for v in guided)
     dates = sorted(str(d["results_finished"] or d["stamp"]["date"])[:10] for d in docs)
-    return (
+    text = (
         f"- On the four shipped gantry and sphere sweeps ({sum(v['valid'] for v in apf):,} valid"
         f" episodes per planner), `apf-guided` reached {reached:,}"
         f" of the {sum(v['feasible'] for v in guided):,} feasible problems with"
         f" {sum(v['collision'] for v in guided)} episodes in contact, the paper's APF"
         f" {min(rates):.0f}-{max(rates):.0f} % of them with {sum(v['collision'] for v in apf)},"
-        f" and mink collided in {sum(v['collision'] for v in mink)} episodes\n"
-        f'  ([benchmarks](docs/benchmarks.md), "Safety against the baselines"; run'
+        f" and mink collided in {sum(v['collision'] for v in mink)} episodes"
+        f' ([benchmarks](docs/benchmarks.md), "Safety against the baselines"; run'
         f" {dates[-1]})."
     )
+    nbsp = "\u00a0"  # keeps "90 %" on one line; a plain space again once wrapped
+    text = text.replace(" %", nbsp + "%")
+    wrapped = textwrap.fill(text, width=96, subsequent_indent="  ", break_on_hyphens=False)
+    return wrapped.replace(nbsp, " ")
 
 
 def _between(text: str, begin: str, end: str, block: str) -> str:

@@ -129,7 +129,7 @@ def test_the_readmes_safety_item_sums_the_four_sweeps(figures):
                 "algorithm=mink": variant(500, 400, 200, k),
             },
         }
-    item = figures.readme_safety(sweeps)
+    item = " ".join(figures.readme_safety(sweeps).split())
     assert "(2,000 valid episodes per planner)" in item
     assert "reached 1,600 of the 1,600 feasible problems with 0 episodes in contact" in item
     assert "the paper's APF 25-100 % of them with 0" in item
