@@ -436,7 +436,8 @@ def store_results(folder: Path) -> Path:
                     held_out.add(meta["seed"])
         if len(held_out) == 1:  # every part drawn with --seed K (a set passes K to each part)
             name += f"_seed{held_out.pop()}"
-        out.update(name=name, kind="set", parts_meta=metas, variants=doc["parts"])
+        out.update(name=name, kind="set", set=sweep_set.get("name") or folder.name)
+        out.update(parts_meta=metas, variants=doc["parts"])
     else:
         name = str(doc["meta"].get("name") or folder.name)
         if _held_out(doc["meta"]):  # drawn with --seed K: stored beside the file's own seed
@@ -796,15 +797,20 @@ def sweep_markdown(doc: dict, heading: bool = True) -> str:
         rows = []
         for part, variants in parts.items():
             meta = doc.get("parts_meta", {}).get(part, {})
+            shown = part.removeprefix(
+                f"{doc.get('set', name)}_"
+            )  # ur3_sphere, not sweep_robots_...
             first = [
-                f"`{part}` ({meta.get('episodes', '?')} problems, seed {meta.get('seed', '?')})"
+                f"`{shown}` ({meta.get('episodes', '?')} problems, seed {meta.get('seed', '?')})"
             ]
             rows += _variant_rows(variants, first)
         lines += _table(["part", *_SWEEP_HEAD], rows)
         kinds = _outcome_kinds(list(doc["variants"].values()))
         rows = []
         for part, variants in parts.items():
-            rows += _outcome_rows(variants, kinds, [f"`{part}`"])
+            rows += _outcome_rows(
+                variants, kinds, [f"`{part.removeprefix(doc.get('set', name) + '_')}`"]
+            )
         head = ["part", "variant", *kinds, "with an escape", "reached after an escape"]
         lines += ["", _OUTCOMES_INTRO, "", *_table(head, rows)]
     else:
