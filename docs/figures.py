@@ -102,6 +102,13 @@ PAGE_SWEEPS: dict[str, str] = {
     "sweep_sphere": "apf-mj sweep sweep_sphere --out results/sphere",
     "sweep_ik_branches": "apf-mj sweep sweep_ik_branches --out results/ik_branches",
     "sweep_bore": "apf-mj sweep sweep_bore --out results/bore",
+    "sweep_gantry_seed99": "apf-mj sweep sweep_gantry --seed 99 --out results/gantry_seed99",
+    "sweep_sphere_seed99": "apf-mj sweep sweep_sphere --seed 99 --out results/sphere_seed99",
+    "sweep_ik_branches_seed99": (
+        "apf-mj sweep sweep_ik_branches --seed 99 --out results/ik_branches_seed99"
+    ),
+    "sweep_bore_seed99": "apf-mj sweep sweep_bore --seed 99 --out results/bore_seed99",
+    "sweep_robots_seed99": "apf-mj sweep sweep_robots --seed 99 --out results/robots_seed99",
 }
 
 
@@ -861,12 +868,29 @@ def sweep_markdown(doc: dict, heading: bool = True) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _included_sweeps() -> dict[str, str]:
+    """The stored sweeps a page includes on its own (``_generated/sweep_NAME.md``): name ->
+    the page's name."""
+    found: dict[str, str] = {}
+    for page in sorted(DOCS.glob("*.md")):
+        for name in re.findall(r"\{include\} _generated/sweep_([\w.-]+)\.md", page.read_text()):
+            found.setdefault(name, page.stem)
+    return found
+
+
 def sweeps_markdown() -> str:
+    """Every stored sweep that no page shows in its own section, in full; the others by name."""
     docs = [json.loads(p.read_text()) for p in sorted(SWEEPS.glob("*.json"))]
     if not docs:
         return _missing(
             "any results folder", "make docs-figures RESULTS='results/gantry results/robots'"
         )
+    shown = _included_sweeps()
+    pages: dict[str, list[str]] = {}
+    for d in docs:
+        if d["name"] in shown:
+            pages.setdefault(shown[d["name"]], []).append(f"`{d['name']}`")
+    rest = [d for d in docs if d["name"] not in shown]
     intro = (
         "Success over the problems the feasibility oracle labels feasible, and over valid"
         " episodes, with 95 % Wilson intervals; collisions: episodes with any MuJoCo"
@@ -874,7 +898,14 @@ def sweeps_markdown() -> str:
         " variant's own successes; step p50: the median of the episodes' own planner-step"
         " medians.\n"
     )
-    return intro + "\n" + "\n".join(sweep_markdown(d) for d in docs)
+    if pages:
+        where = "; ".join(
+            f"in {{doc}}`{page}`: {', '.join(names)}" for page, names in pages.items()
+        )
+        intro += f"\nShown in their own sections, not again here: {where}.\n"
+    if not rest:
+        return intro
+    return intro + "\n" + "\n".join(sweep_markdown(d) for d in rest)
 
 
 README = ROOT / "README.md"

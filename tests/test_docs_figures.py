@@ -39,14 +39,18 @@ def test_every_included_table_is_written(figures):
 
 
 def test_no_page_keeps_a_table_typed_by_hand():
-    """The pages' measured tables come from docs/data/ (issue: "never typed by hand"); the
-    notes that said "Measured by hand" are gone, save those listed here as not yet measured."""
+    """The pages' measured tables come from docs/data/ (issue: "never typed by hand"): no page
+    keeps a note of a table "Measured by hand", nor a Markdown table row of rates with their
+    intervals ("55.3 % [50.9, 59.6]") typed into the page instead of included."""
     left = {}
     for page in DOCS.glob("*.md"):
-        n = page.read_text().count("**Measured by hand**")
+        text = page.read_text()
+        n = text.count("**Measured by hand**")
+        rate = re.compile(r"\d % \[\d")
+        n += sum(1 for line in text.splitlines() if line.startswith("|") and rate.search(line))
         if n:
             left[page.name] = n
-    assert left == {"benchmarks.md": 2}, left  # safety, robots (see the notes)
+    assert left == {}, left
 
 
 def test_a_stored_script_renders_as_markdown_or_as_text(figures):
@@ -192,3 +196,26 @@ def test_a_sweep_set_drawn_with_another_seed_is_stored_under_its_own_name(
     path = figures.store_results(folder)
     assert path.name == "robots_seed99.json"
     assert json.loads(path.read_text())["parts_meta"]["b"]["seed"] == 99
+
+
+def test_the_stored_sweeps_section_leaves_out_those_a_page_shows(figures, tmp_path, monkeypatch):
+    docs, sweeps = tmp_path / "docs", tmp_path / "sweeps"
+    docs.mkdir(), sweeps.mkdir()
+    (docs / "page.md").write_text("```{include} _generated/sweep_shown.md\n```\n")
+    monkeypatch.setattr(figures, "DOCS", docs)
+    monkeypatch.setattr(figures, "SWEEPS", sweeps)
+    for name in ("shown", "other"):
+        doc = {
+            "name": name,
+            "kind": "sweep",
+            "folder": name,
+            "command": f"apf-mj report {name}",
+            "results_finished": None,
+            "stamp": figures.stamp(),
+            "meta": {"episodes": 1},
+            "variants": {},
+        }
+        (sweeps / f"{name}.json").write_text(json.dumps(doc))
+    md = figures.sweeps_markdown()
+    assert "### `other`" in md and "### `shown`" not in md
+    assert "in {doc}`page`: `shown`" in md
