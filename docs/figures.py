@@ -763,23 +763,38 @@ def _outcome_kinds(variants: list[dict]) -> list[str]:
     return [k for k in seen if any((s.get("outcomes") or {}).get(k) for s in variants)]
 
 
+_CONTACTS = ("obstacle", "floor", "self")
+_OUTCOMES_TAIL = [
+    "in contact: obstacle / floor / self",
+    "with an escape",
+    "reached after an escape",
+]
+
+
 def _outcome_rows(variants: dict, kinds: list[str], first: list[str] | None = None):
-    """Each variant's episodes by outcome, with its escapes (the outcomes table's rows)."""
-    return [
-        [
-            *(first or []),
-            f"`{_label(label)}`",
-            *(str((s.get("outcomes") or {}).get(k, 0)) for k in kinds),
-            str(s.get("episodes_with_escapes", "-")),
-            str(s.get("successes_after_escape", "-")),
-        ]
-        for label, s in variants.items()
-    ]
+    """Each variant's episodes by outcome, its contacts by kind and its escapes (the outcomes
+    table's rows, under ``[*first, "variant", *kinds, *_OUTCOMES_TAIL]``)."""
+    rows = []
+    for label, s in variants.items():
+        touched = s.get("collision_with")
+        rows.append(
+            [
+                *(first or []),
+                f"`{_label(label)}`",
+                *(str((s.get("outcomes") or {}).get(k, 0)) for k in kinds),
+                " / ".join(str(touched.get(k, 0)) for k in _CONTACTS) if touched else "-",
+                str(s.get("episodes_with_escapes", "-")),
+                str(s.get("successes_after_escape", "-")),
+            ]
+        )
+    return rows
 
 
 _OUTCOMES_INTRO = (
-    'Episodes by outcome; "with an escape": episodes in which the local-minimum escape'
-    ' force acted, "reached after an escape": their successes:'
+    'Episodes by outcome; "in contact": the valid episodes with a MuJoCo contact with an'
+    " obstacle, with the floor and between two of the arm's own links (one episode may count in"
+    ' several); "with an escape": episodes in which the local-minimum escape force acted,'
+    ' "reached after an escape": their successes:'
 )
 
 
@@ -818,7 +833,7 @@ def sweep_markdown(doc: dict, heading: bool = True) -> str:
             rows += _outcome_rows(
                 variants, kinds, [f"`{part.removeprefix(doc.get('set', name) + '_')}`"]
             )
-        head = ["part", "variant", *kinds, "with an escape", "reached after an escape"]
+        head = ["part", "variant", *kinds, *_OUTCOMES_TAIL]
         lines += ["", _OUTCOMES_INTRO, "", *_table(head, rows)]
     else:
         m = doc["meta"]
@@ -830,7 +845,7 @@ def sweep_markdown(doc: dict, heading: bool = True) -> str:
         lines.append("")
         lines += _table(_SWEEP_HEAD, _variant_rows(doc["variants"]))
         kinds = _outcome_kinds(list(doc["variants"].values()))
-        head = ["variant", *kinds, "with an escape", "reached after an escape"]
+        head = ["variant", *kinds, *_OUTCOMES_TAIL]
         rows = _outcome_rows(doc["variants"], kinds)
         lines += ["", _OUTCOMES_INTRO, "", *_table(head, rows)]
     if doc.get("by_speed"):

@@ -157,6 +157,7 @@ def test_a_stored_sweep_shows_its_outcomes_and_short_labels(figures):
             "outcomes": {"reached": reached, "local_minimum": trapped, "collision": 0},
             "episodes_with_escapes": escapes,
             "successes_after_escape": after,
+            "collision_with": {"obstacle": 0, "floor": 0, "self": escapes},
         }
 
     doc = {
@@ -174,8 +175,10 @@ def test_a_stored_sweep_shows_its_outcomes_and_short_labels(figures):
     }
     md = figures.sweep_markdown(doc)
     assert "algorithm=" not in md
-    assert "| variant | reached | local_minimum | with an escape | reached after an escape |" in md
-    assert "| `apf` | 6 | 4 | 5 | 1 |" in md and "| `apf, escape=false` | 5 | 5 | 0 | 0 |" in md
+    head = "| variant | reached | local_minimum | in contact: obstacle / floor / self |"
+    assert head + " with an escape | reached after an escape |" in md
+    assert "| `apf` | 6 | 4 | 0 / 0 / 5 | 5 | 1 |" in md
+    assert "| `apf, escape=false` | 5 | 5 | 0 / 0 / 0 | 0 | 0 |" in md
 
 
 def test_a_sweep_set_drawn_with_another_seed_is_stored_under_its_own_name(

@@ -309,9 +309,13 @@ def test_summary_flags_a_success_with_a_contact():
     assert s["valid"] == 5 and s["success"] == 5 and s["collision"] == 1
     assert s["success_with_contact"] == 1 and s["success_with_contact_episodes"] == [(3, 0)]
     assert s["outcomes"]["start_in_collision"] == 1
+    assert s["collision_with"] == {"obstacle": 1, "floor": 0, "self": 0}
     rows[0]["floor_contacts"] = "2"  # a floor contact is a contact too
+    rows[3]["self_contacts"] = "1"  # the obstacle's episode touched itself too: both kinds
+    rows[5]["self_contacts"] = "4"  # an invalid start counts in no kind
     s = summarize(rows)["v"]
     assert s["collision"] == 2 and s["success_with_contact"] == 2
+    assert s["collision_with"] == {"obstacle": 1, "floor": 1, "self": 1}
 
 
 def test_report_files(tmp_path, sweep_file):

@@ -155,6 +155,12 @@ def _labels_cell(s: dict) -> str:
     return f"{s['infeasible']} / {s['unknown']} / {s['unlabelled']}"
 
 
+def _kinds_cell(s: dict) -> str:
+    """The valid episodes with a contact of each kind (an episode may count in several)."""
+    kinds = s.get("collision_with") or {}
+    return " / ".join(str(kinds.get(k, "-")) for k in ("obstacle", "floor", "self"))
+
+
 def _margins(summary: dict) -> list[str]:
     """The ladder's margins the summary has labels for (none: the rows have no
     ``feasible_margin``)."""
@@ -219,6 +225,7 @@ def report_markdown(
             for k in _margins(summary)
         ),
         ("collision rate [95 % CI]", lambda s: ci(s, "collision_rate", "collision_ci95")),
+        ("collisions with an obstacle / the floor / itself", _kinds_cell),
         ("successes with a contact (bug)", lambda s: str(s["success_with_contact"])),
     ]
     rows += [

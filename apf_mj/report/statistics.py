@@ -98,6 +98,10 @@ def _pct(a: np.ndarray, qs=(5, 50, 95)) -> dict:
     return {f"p{q}": float(np.percentile(a, q)) for q in qs}
 
 
+#: The kinds of contact a row counts (``collision_with`` in a summary) -> their row columns.
+CONTACT_KINDS = {"obstacle": "contacts", "floor": "floor_contacts", "self": "self_contacts"}
+
+
 def _touched(t: Table) -> np.ndarray:
     """Per row, any MuJoCo contact of the robot: with an obstacle, the floor or itself."""
     c = t.columns()
@@ -189,6 +193,10 @@ def summarize(rows) -> dict:
             "collision": n_contact,
             "collision_rate": n_contact / n_valid if n_valid else None,
             "collision_ci95": list(wilson_interval(n_contact, n_valid)),
+            "collision_with": {  # valid episodes with a contact of each kind (some: several)
+                kind: int((valid & (np.nan_to_num(c[col]) > 0)).sum())
+                for kind, col in CONTACT_KINDS.items()
+            },
             "success_with_contact": int(bugs.sum()),
             "success_with_contact_episodes": [
                 (int(e), int(s)) for e, s in zip(c["episode"][bugs][:20], c["start"][bugs][:20])
