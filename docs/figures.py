@@ -709,8 +709,9 @@ def suite_markdown(doc: dict | None) -> str:
 
 
 def _label(label: str) -> str:
-    """A variant's label as the tables show it: ``algorithm=X`` as ``X`` (as the report's
-    figures do), the other ``key=value`` parts kept."""
+    """A variant's label as the tables show it: ``algorithm=X`` as ``X``, the other
+    ``key=value`` parts kept, as ``apf_mj.report.plots.short_label`` labels the report's figures
+    (not imported: writing the tables needs only the standard library)."""
     return ", ".join(p.removeprefix("algorithm=") for p in str(label).split(","))
 
 
@@ -816,25 +817,18 @@ def sweep_markdown(doc: dict, heading: bool = True) -> str:
         for label, v in doc["variants"].items():
             part, _, variant = label.partition(": ")
             parts.setdefault(part, {})[variant] = v
-        rows = []
+        prefix = f"{doc.get('set', name)}_"  # parts shown as ur3_sphere, not sweep_robots_...
+        rows, outcome_rows = [], []
+        kinds = _outcome_kinds(list(doc["variants"].values()))
         for part, variants in parts.items():
             meta = doc.get("parts_meta", {}).get(part, {})
-            shown = part.removeprefix(
-                f"{doc.get('set', name)}_"
-            )  # ur3_sphere, not sweep_robots_...
-            first = [
-                f"`{shown}` ({meta.get('episodes', '?')} problems, seed {meta.get('seed', '?')})"
-            ]
-            rows += _variant_rows(variants, first)
+            shown = f"`{part.removeprefix(prefix)}`"
+            problems = f"({meta.get('episodes', '?')} problems, seed {meta.get('seed', '?')})"
+            rows += _variant_rows(variants, [f"{shown} {problems}"])
+            outcome_rows += _outcome_rows(variants, kinds, [shown])
         lines += _table(["part", *_SWEEP_HEAD], rows)
-        kinds = _outcome_kinds(list(doc["variants"].values()))
-        rows = []
-        for part, variants in parts.items():
-            rows += _outcome_rows(
-                variants, kinds, [f"`{part.removeprefix(doc.get('set', name) + '_')}`"]
-            )
         head = ["part", "variant", *kinds, *_OUTCOMES_TAIL]
-        lines += ["", _OUTCOMES_INTRO, "", *_table(head, rows)]
+        lines += ["", _OUTCOMES_INTRO, "", *_table(head, outcome_rows)]
     else:
         m = doc["meta"]
         lines.append(
