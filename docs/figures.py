@@ -949,33 +949,64 @@ README_SAFETY_END = "<!-- end of the generated item -->"
 SAFETY_SWEEPS = ("sweep_gantry", "sweep_sphere", "sweep_ik_branches", "sweep_bore")
 
 
+def _safety_sums(docs: list[dict]) -> dict:
+    """The four safety sweeps' stored results summed: valid episodes per planner, feasible
+    problems, apf-guided's successes over them and its contacts, the paper's APF's rates and
+    contacts, mink's collisions."""
+
+    def of(algorithm: str) -> list[dict]:
+        return [d["variants"][f"algorithm={algorithm}"] for d in docs]
+
+    apf, guided, mink = of("apf"), of("apf-guided"), of("mink")
+    return {
+        "valid": sum(v["valid"] for v in apf),
+        "feasible": sum(v["feasible"] for v in guided),
+        "reached": sum(v["success_feasible"] for v in guided),
+        "guided_contacts": sum(v["collision"] for v in guided),
+        "apf_rates": [100 * v["success_feasible_rate"] for v in apf],
+        "apf_contacts": sum(v["collision"] for v in apf),
+        "mink_contacts": sum(v["collision"] for v in mink),
+    }
+
+
 def readme_safety(sweeps: dict[str, dict]) -> str:
     """The README's safety item: the four shipped gantry and sphere sweeps' stored results
-    summed (valid episodes per planner, apf-guided's successes over feasible problems and its
-    contacts, the paper's APF's range of rates, mink's collisions)."""
+    summed (:func:`_safety_sums`), on the files' seeds and, where all four are stored with
+    one other seed K (``NAME_seedK``, the lowest such K), on that held-out seed too."""
     docs = [sweeps.get(name) for name in SAFETY_SWEEPS]
     if any(d is None for d in docs):
         return (
             "- The four shipped gantry and sphere sweeps: not stored yet"
             " (`make docs-figures RESULTS=DIR`, see docs/benchmarks.md)."
         )
-
-    def of(algorithm: str) -> list[dict]:
-        return [d["variants"][f"algorithm={algorithm}"] for d in docs]
-
-    apf, guided, mink = of("apf"), of("apf-guided"), of("mink")
-    rates = [100 * v["success_feasible_rate"] for v in apf]
-    reached = sum(v["success_feasible"] for v in guided)
+    s = _safety_sums(docs)
     dates = sorted(str(d["results_finished"] or d["stamp"]["date"])[:10] for d in docs)
     text = (
-        f"- On the four shipped gantry and sphere sweeps ({sum(v['valid'] for v in apf):,} valid"
-        f" episodes per planner), `apf-guided` reached {reached:,}"
-        f" of the {sum(v['feasible'] for v in guided):,} feasible problems with"
-        f" {sum(v['collision'] for v in guided)} episodes in contact, the paper's APF"
-        f" {min(rates):.0f}-{max(rates):.0f} % of them with {sum(v['collision'] for v in apf)},"
-        f" and mink collided in {sum(v['collision'] for v in mink)} episodes"
-        f' ([benchmarks](docs/benchmarks.md), "Safety against the baselines"; run'
-        f" {dates[-1]})."
+        f"- On the four shipped gantry and sphere sweeps ({s['valid']:,} valid episodes per"
+        f" planner), `apf-guided` reached {s['reached']:,} of the {s['feasible']:,} feasible"
+        f" problems with {s['guided_contacts']} episodes in contact, the paper's APF"
+        f" {min(s['apf_rates']):.0f}-{max(s['apf_rates']):.0f} % of them with"
+        f" {s['apf_contacts']}, and mink collided in {s['mink_contacts']} episodes"
+    )
+    seeds = sorted(
+        {
+            int(m.group(1))
+            for name in sweeps
+            if (m := re.fullmatch(rf"{SAFETY_SWEEPS[0]}_seed(\d+)", name))
+        }
+    )
+    for k in seeds:
+        held = [sweeps.get(f"{name}_seed{k}") for name in SAFETY_SWEEPS]
+        if all(d is not None for d in held):
+            h = _safety_sums(held)
+            text += (
+                f"; on problems not tuned on (seed {k}) `apf-guided` reached {h['reached']:,}"
+                f" of the {h['feasible']:,} feasible ones with {h['guided_contacts']} in contact"
+            )
+            dates += sorted(str(d["results_finished"] or d["stamp"]["date"])[:10] for d in held)
+            break
+    text += (
+        f' ([benchmarks](docs/benchmarks.md), "Safety against the baselines"; run {max(dates)}).'
     )
     nbsp = "\u00a0"  # keeps "90 %" on one line; a plain space again once wrapped
     text = text.replace(" %", nbsp + "%")

@@ -138,6 +138,14 @@ def test_the_readmes_safety_item_sums_the_four_sweeps(figures):
     assert "reached 1,600 of the 1,600 feasible problems with 0 episodes in contact" in item
     assert "the paper's APF 25-100 % of them with 0" in item
     assert "mink collided in 6 episodes" in item and "run 2026-12-23" in item
+    assert "seed" not in item  # no held-out seed stored
+    for name in figures.SAFETY_SWEEPS[:3]:  # a held-out seed with three of the four: not shown
+        sweeps[f"{name}_seed5"] = sweeps[name]
+    assert "seed" not in " ".join(figures.readme_safety(sweeps).split())
+    sweeps["sweep_bore_seed5"] = dict(sweeps["sweep_bore"], results_finished="2026-12-30 1:00")
+    item = " ".join(figures.readme_safety(sweeps).split())
+    assert "on problems not tuned on (seed 5) `apf-guided` reached 1,600 of the 1,600" in item
+    assert "run 2026-12-30" in item
     del sweeps["sweep_bore"]
     assert "not stored yet" in figures.readme_safety(sweeps)
 
