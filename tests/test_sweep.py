@@ -206,9 +206,17 @@ def test_ray_rows_equal_the_process_pool(tmp_path, sweep_file):
 
 @pytest.mark.slow  # a system test: processes killed and resumed
 def test_resume_after_kill_loses_and_duplicates_nothing(tmp_path):
-    """A real SIGKILL to the sweep's process group mid-run, then the same command again."""
+    """A real SIGKILL to the sweep's process group mid-run, then the same command again.
+
+    80 tasks: five batches of BATCH_TASKS (16), four in flight on 2 workers. The rows arrive a
+    batch at a time, and two batches can land within one poll; with five the kill still comes
+    before the last (with two, 32 tasks, both could land at once and the run end unkilled)."""
+    from apf_mj.sweep.backends import BATCH_TASKS
+
     p = tmp_path / "k.toml"
-    p.write_text(SWEEP.replace("episodes = 6", "episodes = 16"))
+    p.write_text(SWEEP.replace("episodes = 6", "episodes = 40"))
+    total = 80  # 40 problems x 2 variants
+    assert total == 5 * BATCH_TASKS
     out = tmp_path / "out"
     cmd = [
         sys.executable,
@@ -234,16 +242,16 @@ def test_resume_after_kill_loses_and_duplicates_nothing(tmp_path):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
     before = read_rows(csv_path)
-    assert 6 <= len(before) < 32, "the kill came too late to test resuming"
+    assert 6 <= len(before) < total, "the kill came too late to test resuming"
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     after = read_rows(csv_path)
     keys = [_key(x) for x in after]
-    assert len(keys) == len(set(keys)) == 32  # nothing duplicated, nothing missing
+    assert len(keys) == len(set(keys)) == total  # nothing duplicated, nothing missing
     stable_after = _stable(after)
     for k, row in _stable(before).items():  # what was there before the kill is kept as it was
         assert stable_after[k] == row
-    assert f"{32 - len(before)} episodes" in r.stdout or "tasks" in r.stdout
+    assert f"{total - len(before)} episodes" in r.stdout or "tasks" in r.stdout
 
 
 def test_an_episode_that_raises_is_an_error_row(tmp_path, sweep_file, monkeypatch):
