@@ -13,6 +13,7 @@ import pytest
 
 from apf_mj.errors import ScenarioError
 from apf_mj.report import summarize, wilson_interval, write_report
+from apf_mj.report.markdown import report_markdown
 from apf_mj.scenario import SCENARIO_DIR
 from apf_mj.sweep import ROW_KEY, TIMING_COLUMNS, load_sweep, problem, read_rows, run_sweep
 from apf_mj.sweep.results import scan
@@ -324,6 +325,8 @@ def test_summary_flags_a_success_with_a_contact():
     s = summarize(rows)["v"]
     assert s["collision"] == 2 and s["success_with_contact"] == 2
     assert s["collision_with"] == {"obstacle": 1, "floor": 1, "self": 1}
+    md = report_markdown({"v": s}, {"name": "t"})
+    assert "| collisions with an obstacle / the floor / itself | 1 / 1 / 1 |" in md
 
 
 def test_report_files(tmp_path, sweep_file):
