@@ -15,6 +15,7 @@ from urllib.parse import quote
 
 from ..sweep.results import ALL_OUTCOMES
 from .plots import FIGURES, short_label
+from .statistics import CONTACT_KINDS
 from .videos import Video
 
 __all__ = ["Media", "report_markdown", "set_markdown"]
@@ -158,7 +159,7 @@ def _labels_cell(s: dict) -> str:
 def _kinds_cell(s: dict) -> str:
     """The valid episodes with a contact of each kind (an episode may count in several)."""
     kinds = s.get("collision_with") or {}
-    return " / ".join(str(kinds.get(k, "-")) for k in ("obstacle", "floor", "self"))
+    return " / ".join(str(kinds.get(k, "-")) for k in CONTACT_KINDS)
 
 
 def _margins(summary: dict) -> list[str]:

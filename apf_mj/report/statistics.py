@@ -105,11 +105,7 @@ CONTACT_KINDS = {"obstacle": "contacts", "floor": "floor_contacts", "self": "sel
 def _touched(t: Table) -> np.ndarray:
     """Per row, any MuJoCo contact of the robot: with an obstacle, the floor or itself."""
     c = t.columns()
-    return (
-        (np.nan_to_num(c["contacts"]) > 0)
-        | (np.nan_to_num(c["floor_contacts"]) > 0)
-        | (np.nan_to_num(c["self_contacts"]) > 0)
-    )
+    return np.logical_or.reduce([np.nan_to_num(c[col]) > 0 for col in CONTACT_KINDS.values()])
 
 
 def _counts(codes: np.ndarray, names: list[str]) -> dict[str, int]:
